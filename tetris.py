@@ -368,7 +368,7 @@ class TetrisVectorEnv(gymnasium.vector.VectorEnv):
         terminated = topped_out | cannot_spawn
         truncated = np.zeros(n, bool)
         if self.max_episode_steps is not None:
-            truncated = ~terminated & (self.steps >= self.max_episode_steps)
+            truncated = self.steps >= self.max_episode_steps  # as TimeLimit: may coincide with terminated
         rewards = np.where(terminated, GAME_OVER_REWARD, LINE_REWARD[lines]).astype(np.float64)
         obs = self._write_obs(np.empty((n, 2, ROWS, COLS), np.uint8))
         mask = np.ones(n, bool)
