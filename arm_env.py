@@ -1,0 +1,398 @@
+"""Planar-arm path planning in joint space among obstacles (Kim et al. 2022, section 5.2).
+
+The off-policy test bed of the paper: SAC moves a planar robot arm from a random collision-free
+configuration to a random collision-free goal configuration, under the paper's two uncertainties
+(Gaussian noise on the joint transition and a random goal reward in {1, 2, 3}). pymunk does all the
+geometry: the links are kinematic bodies with segment shapes, the obstacles are static shapes, and
+a configuration collides when pymunk's ``Space.shape_query`` finds an obstacle touching a link.
+
+Importing this module registers ``PlanarArm-v0`` (episodic) and ``PlanarArmContinuing-v0``
+(continuing). ``python arm_env.py --frame figures/arm_frame.png`` writes a rendered frame.
+"""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+from gymnasium import spaces
+
+# Default obstacle layout for a total reach of 2.0 (base at the origin). Every obstacle starts
+# farther than 1.04 from the base (first link of the 2-link arm plus its half-thickness), so no
+# obstacle can block a whole band of the first joint: free joint space stays one connected piece
+# and every goal is reachable, yet straight joint-space paths often sweep the outer links through
+# an obstacle, so the policy has to detour.
+DEFAULT_OBSTACLES = (
+    ("circle", 1.30, 0.80, 0.30),
+    ("circle", -0.60, 1.45, 0.25),
+    ("box", -1.70, -0.90, -1.20, -0.40),
+    ("circle", 0.70, -1.40, 0.30),
+)
+LINK_RADIUS = 0.04  # half-thickness of a link segment (workspace units)
+JOINT_LIMIT = math.pi  # every joint lives in [-pi, pi]; no wrap-around (a real joint stop)
+MIN_GOAL_DISTANCE_IN_BETAS = 4.0  # goals start at least 4*beta away (3+ full steps)
+MAX_SAMPLING_TRIES = 10_000
+MODES = ("episodic", "continuing")
+DEFAULT_MAX_STEPS = {"episodic": 200, "continuing": 5000}
+
+
+class ArmEnv(gym.Env):
+    """Planar n-link arm that must reach goal configurations without hitting obstacles.
+
+    ## Description
+    A planar arm with ``n_links`` rigid links (base fixed at the origin, total reach 2.0) moves in
+    joint space. Each step the joints change by ``beta * action`` plus Gaussian noise (the paper's
+    first uncertainty). Reaching the goal configuration pays a reward drawn uniformly from
+    {1, 2, 3} (the paper's second uncertainty); touching an obstacle is penalised and ends the
+    episode. Collisions are pymunk's answer for the configuration q_{t+1}: each link is a kinematic
+    body with a ``pymunk.Segment`` shape placed from q, the space is reindexed for that body and
+    ``Space.shape_query`` is asked whether the link touches a static obstacle. Links never collide
+    with each other (one shape-filter group): self-collision is not modelled. The check is made at
+    q_{t+1} only, as in the paper's MDP; steps are small next to the obstacles (<= ~0.2 rad) so a
+    link cannot jump over one.
+
+    Two modes, one class (the paper's two settings):
+    * ``mode="episodic"``: the episode terminates when the goal is reached.
+    * ``mode="continuing"``: on arrival a new goal is drawn and the arm keeps going until it
+      collides; ``info["paths"]`` counts the goals reached so far (the paper's Table 4 measure).
+
+    ## Action Space
+    ``Box(-1, 1, (n_links,), float32)``: the change of each joint in units of ``beta``. Actions
+    outside [-1, 1] are clipped. Transition (paper, section 5.2), then clipped to the joint limits
+    [-pi, pi] (no wrap-around):
+
+        q_{t+1} = q_t + beta * a_t + eps_t,    eps_t ~ N(0, noise_std^2 I)
+
+    ## Observation Space
+    ``Box(float32)`` of shape ``(3 * n_links,)``: ``[cos q, sin q, (q_goal - q) / pi]``.
+    cos/sin lie in [-1, 1]; the goal offset lies in [-2, 2] (about [-1, 1] for most goals) since
+    both q and q_goal are in [-pi, pi]. cos/sin give the arm's pose (where the links are, hence
+    where the obstacles are) and the offset tells the policy which way and how far to move.
+
+    ## Rewards
+    * Goal reached, ``||q_{t+1} - q_goal||_2 <= beta`` (Euclidean norm in joint space, radians;
+      the paper's ``|q_{t+1} - q_goal| <= beta``): a reward drawn uniformly from {1, 2, 3}, also
+      in ``info["goal_reward"]``.
+    * Collision: ``-collision_penalty`` (default -1.0), and the episode terminates. A collision
+      takes precedence over reaching the goal in the same step.
+    * Otherwise 0: a sparse task, as in the paper (no shaping).
+
+    ## Starting State
+    q_0 is uniform over the collision-free joint space [-pi, pi]^n_links (rejection sampling with
+    pymunk); q_goal likewise, at least ``4 * beta`` from the current q so that a goal is never
+    trivially close. Continuing mode draws each new goal the same way from the arrival pose.
+    All randomness (start, goals, noise, goal reward) comes from ``self.np_random``; the same seed
+    gives the same trajectory for the same actions.
+
+    ## Episode End
+    * Termination: a collision (both modes), or reaching the goal (episodic mode only).
+    * Truncation: after ``max_episode_steps`` steps without termination, ``truncated=True`` and
+      ``terminated=False`` so learners bootstrap. The env truncates itself (no gymnasium
+      TimeLimit wrapper is registered), so ``ArmEnv(...)`` and ``gymnasium.make(...)`` agree.
+
+    ``info`` of every step: ``goal_reached`` (bool, this step), ``collision`` (bool), ``paths``
+    (int, goals reached so far this episode; 0 or 1 in episodic mode) and, when the goal was
+    reached, ``goal_reward`` (int in {1, 2, 3}). ``reset`` returns ``paths=0`` and both flags False.
+
+    ## Arguments
+    ``ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
+    max_episode_steps=None, link_lengths=None, obstacles=None, render_mode=None)``
+
+    * ``mode="episodic"``: "episodic" or "continuing" (see above).
+    * ``n_links=2``: two links make the smallest arm whose joint space has real detours around
+      obstacles, and SAC learns it within a few tens of thousands of steps; 3 also works.
+    * ``beta=0.15`` rad per unit action: a straight path across joint space takes ~15-20 steps,
+      short enough for sparse-reward SAC, while the goal tolerance (= beta, as in the paper) is a
+      small fraction of the joint range so goals must be approached with care.
+    * ``noise_std=0.03`` rad (= 0.2 * beta). Departure from the paper: it writes
+      eps ~ N(0, 1), i.e. a standard deviation of 1 rad, which dwarfs beta and makes the motion a
+      random walk no policy can steer. 0.2 * beta keeps the task learnable yet visibly uncertain
+      (the noise alone moves the arm about half a goal tolerance in ~6 steps).
+    * ``collision_penalty=1.0``: the collision reward is ``-collision_penalty`` (give the
+      magnitude, >= 0; the paper does not state its value). -1 is half the mean goal reward:
+      enough that collisions are avoided, not so large that early exploration freezes.
+    * ``max_episode_steps=None``: 200 in episodic mode (several times the longest detour path),
+      5000 in continuing mode (room for hundreds of paths; the paper counts up to 464).
+    * ``link_lengths=None``: ``n_links`` equal links summing to 2.0, the reach the default
+      obstacles are laid out for.
+    * ``obstacles=None``: the default layout of 3 circles and 1 box at 1.2-2.0 from the base
+      (``DEFAULT_OBSTACLES``), or none when ``n_links == 1`` (any obstacle within a single link's
+      reach cuts its 1-D joint range in two and leaves goals unreachable). Otherwise a sequence of
+      ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``; ``()`` for none.
+    * ``render_mode=None``: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
+
+    State for teaching and tests: ``env.q`` and ``env.q_goal`` (NumPy arrays, settable; setting
+    ``q`` moves the pymunk links) and ``env.collides(q) -> bool`` asks pymunk about any
+    configuration and leaves the env's state unchanged.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
+
+    def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
+                 collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
+                 obstacles=None, render_mode=None):
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
+            raise ValueError(f"n_links must be an integer >= 1, got {n_links!r}")
+        if not (isinstance(beta, (int, float, np.number)) and math.isfinite(beta) and beta > 0):
+            raise ValueError(f"beta must be a finite number > 0, got {beta!r}")
+        if not (isinstance(noise_std, (int, float, np.number)) and math.isfinite(noise_std)
+                and noise_std >= 0):
+            raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
+        if not (isinstance(collision_penalty, (int, float, np.number))
+                and math.isfinite(collision_penalty) and collision_penalty >= 0):
+            raise ValueError("collision_penalty is the magnitude of the collision reward "
+                             f"(reward = -collision_penalty) and must be >= 0, got "
+                             f"{collision_penalty!r}")
+        if max_episode_steps is None:
+            max_episode_steps = DEFAULT_MAX_STEPS[mode]
+        if (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
+                or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        n_links = int(n_links)
+        if link_lengths is None:
+            link_lengths = [2.0 / n_links] * n_links
+        link_lengths = [float(x) for x in link_lengths]
+        if len(link_lengths) != n_links or not all(math.isfinite(x) and x > 0 for x in link_lengths):
+            raise ValueError(f"link_lengths must be {n_links} positive numbers, got {link_lengths!r}")
+        if obstacles is None:
+            obstacles = DEFAULT_OBSTACLES if n_links > 1 else ()
+        self.obstacles = tuple(_check_obstacle(o) for o in obstacles)
+
+        self.mode = mode
+        self.n_links = n_links
+        self.beta = float(beta)
+        self.noise_std = float(noise_std)
+        self.collision_penalty = float(collision_penalty)
+        self.max_episode_steps = int(max_episode_steps)
+        self.link_lengths = tuple(link_lengths)
+        self.render_mode = render_mode
+        self.min_goal_distance = MIN_GOAL_DISTANCE_IN_BETAS * self.beta
+
+        self.action_space = spaces.Box(-1.0, 1.0, (n_links,), np.float32)
+        high = np.concatenate([np.ones(2 * n_links), np.full(n_links, 2.0)]).astype(np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+
+        # pymunk world, built once: steps only move the kinematic link bodies.
+        self.space = pymunk.Space()
+        for o in self.obstacles:
+            if o[0] == "circle":
+                shape = pymunk.Circle(self.space.static_body, o[3], (o[1], o[2]))
+            else:
+                _, x0, y0, x1, y1 = o
+                shape = pymunk.Poly(self.space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+            self.space.add(shape)
+        link_filter = pymunk.ShapeFilter(group=1)  # same group: links never report each other
+        self._bodies, self._links = [], []
+        for length in self.link_lengths:
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            seg = pymunk.Segment(body, (0.0, 0.0), (length, 0.0), LINK_RADIUS)
+            seg.filter = link_filter
+            self.space.add(body, seg)
+            self._bodies.append(body)
+            self._links.append(seg)
+
+        self._q = np.zeros(n_links)
+        self._q_goal = np.zeros(n_links)
+        self._place(self._q)
+        self._steps = 0
+        self._paths = 0
+        self._collided = False
+        self._obs = np.empty(3 * n_links, dtype=np.float32)
+        self._background = None
+
+    # ---------------------------------------------------------------- geometry (pymunk)
+    def _place(self, q):
+        """Move the link bodies to configuration q; return True if any link touches an obstacle."""
+        x = y = angle = 0.0
+        hit = False
+        space = self.space
+        for body, seg, qi, length in zip(self._bodies, self._links, q.tolist(), self.link_lengths):
+            angle += qi
+            body.position = (x, y)
+            body.angle = angle
+            space.reindex_shapes_for_body(body)
+            if not hit and space.shape_query(seg):
+                hit = True
+            x += length * math.cos(angle)
+            y += length * math.sin(angle)
+        return hit
+
+    def collides(self, q):
+        """Ask pymunk whether configuration q touches an obstacle; the env's state is unchanged."""
+        q = self._as_config(q, "q")
+        hit = self._place(q)
+        self._place(self._q)
+        return hit
+
+    def _sample_free(self, away_from=None):
+        rng = self.np_random
+        for _ in range(MAX_SAMPLING_TRIES):
+            q = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, self.n_links)
+            if away_from is not None and math.dist(q.tolist(), away_from.tolist()) < self.min_goal_distance:
+                continue
+            if not self._place(q):
+                return q
+        raise RuntimeError(f"no collision-free configuration found in {MAX_SAMPLING_TRIES} tries: "
+                           "the obstacles cover (almost) all of the joint space")
+
+    # ---------------------------------------------------------------- state
+    def _as_config(self, q, name):
+        q = np.array(q, dtype=np.float64).reshape(-1)
+        if q.shape != (self.n_links,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} must be {self.n_links} finite joint angles, got {q!r}")
+        return q
+
+    @property
+    def q(self):
+        return self._q.copy()
+
+    @q.setter
+    def q(self, value):
+        self._q = self._as_config(value, "q")
+        self._collided = self._place(self._q)
+
+    @property
+    def q_goal(self):
+        return self._q_goal.copy()
+
+    @q_goal.setter
+    def q_goal(self, value):
+        self._q_goal = self._as_config(value, "q_goal")
+
+    def _get_obs(self):
+        n, obs, q = self.n_links, self._obs, self._q
+        np.cos(q, out=obs[:n], casting="same_kind")
+        np.sin(q, out=obs[n:2 * n], casting="same_kind")
+        np.subtract(self._q_goal, q, out=obs[2 * n:], casting="same_kind")
+        obs[2 * n:] *= 1.0 / math.pi
+        return obs.copy()
+
+    # ---------------------------------------------------------------- gymnasium API
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._q = self._sample_free()
+        self._q_goal = self._sample_free(away_from=self._q)
+        self._place(self._q)
+        self._steps = 0
+        self._paths = 0
+        self._collided = False
+        return self._get_obs(), {"goal_reached": False, "collision": False, "paths": 0}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        q = self._q + self.beta * a
+        if self.noise_std > 0.0:
+            q += self.noise_std * self.np_random.standard_normal(self.n_links)
+        np.clip(q, -JOINT_LIMIT, JOINT_LIMIT, out=q)
+        self._q = q
+        self._steps += 1
+        collision = self._place(q)
+        self._collided = collision
+        info = {"goal_reached": False, "collision": collision, "paths": self._paths}
+        if collision:
+            reward, terminated = -self.collision_penalty, True
+        elif math.dist(q.tolist(), self._q_goal.tolist()) <= self.beta:
+            goal_reward = int(self.np_random.integers(1, 4))  # uniform over {1, 2, 3}
+            reward = float(goal_reward)
+            self._paths += 1
+            info.update(goal_reached=True, goal_reward=goal_reward, paths=self._paths)
+            if self.mode == "episodic":
+                terminated = True
+            else:
+                terminated = False
+                self._q_goal = self._sample_free(away_from=q)
+                self._place(q)  # sampling moved the links; put them back at the arm's pose
+        else:
+            reward, terminated = 0.0, False
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        return self._get_obs(), reward, terminated, truncated, info
+
+    # ---------------------------------------------------------------- rendering (NumPy raster)
+    _SIZE = 400
+    _EXTENT = 2.25  # half-width of the drawn workspace
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        size, ext = self._SIZE, self._EXTENT
+        if self._background is None:
+            c = (np.arange(size) + 0.5) / size * 2 * ext - ext
+            self._px, self._py = np.meshgrid(c, -c)  # image rows go down, y goes up
+            img = np.full((size, size, 3), 255, dtype=np.uint8)
+            reach = sum(self.link_lengths)
+            img[self._px ** 2 + self._py ** 2 <= reach ** 2] = (236, 240, 245)
+            for o in self.obstacles:
+                if o[0] == "circle":
+                    mask = (self._px - o[1]) ** 2 + (self._py - o[2]) ** 2 <= o[3] ** 2
+                else:
+                    mask = ((self._px >= o[1]) & (self._px <= o[3])
+                            & (self._py >= o[2]) & (self._py <= o[4]))
+                img[mask] = (90, 90, 100)
+            self._background = img
+        img = self._background.copy()
+        self._draw_arm(img, self._q_goal, (120, 200, 120), joint=(60, 140, 60))
+        colour = (210, 50, 50) if self._collided else (40, 90, 200)
+        self._draw_arm(img, self._q, colour, joint=(20, 20, 40))
+        return img
+
+    def _draw_arm(self, img, q, colour, joint):
+        pts = [(0.0, 0.0)]
+        angle = 0.0
+        for qi, length in zip(q.tolist(), self.link_lengths):
+            angle += qi
+            x, y = pts[-1]
+            pts.append((x + length * math.cos(angle), y + length * math.sin(angle)))
+        width = max(LINK_RADIUS, 1.5 * 2 * self._EXTENT / self._SIZE)
+        for (x0, y0), (x1, y1) in zip(pts[:-1], pts[1:]):
+            dx, dy = x1 - x0, y1 - y0
+            t = np.clip(((self._px - x0) * dx + (self._py - y0) * dy) / (dx * dx + dy * dy), 0, 1)
+            d2 = (self._px - x0 - t * dx) ** 2 + (self._py - y0 - t * dy) ** 2
+            img[d2 <= width ** 2] = colour
+        for x, y in pts:
+            img[(self._px - x) ** 2 + (self._py - y) ** 2 <= (1.6 * width) ** 2] = joint
+
+
+def _check_obstacle(o):
+    kind = o[0] if len(o) else None
+    try:
+        values = [float(v) for v in o[1:]]
+    except (TypeError, ValueError):
+        values = []
+    if kind == "circle" and len(values) == 3 and values[2] > 0:
+        return ("circle", *values)
+    if kind == "box" and len(values) == 4 and values[0] < values[2] and values[1] < values[3]:
+        return ("box", *values)
+    raise ValueError('each obstacle must be ("circle", x, y, r) with r > 0 or '
+                     f'("box", x_min, y_min, x_max, y_max) with min < max, got {o!r}')
+
+
+for _env_id, _mode in (("PlanarArm-v0", "episodic"), ("PlanarArmContinuing-v0", "continuing")):
+    if _env_id not in gym.registry:  # re-importing (or importlib.reload) must not raise
+        gym.register(id=_env_id, entry_point="arm_env:ArmEnv", kwargs={"mode": _mode})
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Write one rendered frame of the planar arm.")
+    parser.add_argument("--frame", default="figures/arm_frame.png", help="output PNG path")
+    parser.add_argument("--seed", type=int, default=0, help="reset seed for start and goal")
+    parser.add_argument("--steps", type=int, default=6,
+                        help="steps of a greedy straight-line policy before the frame is taken")
+    args = parser.parse_args()
+    if args.steps < 0:
+        parser.error("--steps must be >= 0")
+    import matplotlib.pyplot as plt
+
+    env = ArmEnv(render_mode="rgb_array")
+    env.reset(seed=args.seed)
+    for _ in range(args.steps):  # move toward the goal so the frame shows the arm mid-path
+        _, _, terminated, truncated, _ = env.step(np.clip((env.q_goal - env.q) / env.beta, -1, 1))
+        if terminated or truncated:
+            break
+    plt.imsave(args.frame, env.render())
+    print(f"wrote {args.frame}")
