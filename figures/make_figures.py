@@ -1,0 +1,291 @@
+"""Make the paper's figures and tables from committed run logs (no training here).
+
+    python figures/make_figures.py [--data figures/data] [--out figures]
+
+Reads `DATA/<task>/<run>/{episodes,updates}.csv` for the three tasks (folders `tetris`,
+`arm_episodic`, `arm_continuing`; a run folder is named like the agents' run folders,
+`[<env>__]<mode>__s<seed>` with mode `adaptive`, `increasing` or `fixed<gamma>`) and writes:
+
+- fig02_toy_continuing.png, fig03_toy_uncertain.png: the paper's toy examples, exact formulas;
+- fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
+  against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
+- fig09/13/15_*_gamma.png: gamma against training steps, every seed thin and the mean bold;
+- tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's.
+A task with no runs is skipped with a note.
+"""
+
+import argparse
+import csv
+import json
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+RUN_NAME = re.compile(r"(?:.*__)?(?P<mode>adaptive|increasing|fixed[0-9.]+)__s(?P<seed>\d+)$")
+LAST_FRACTION = 0.1  # "average" rows of Tables 2 and 4 cover each run's last 10% of episodes
+
+# The paper's numbers, to print beside ours (Tables 2-4; keys are our settings).
+PAPER = {
+    "tetris": {"adaptive": (318, 139.28, 0.7214), "increasing": (37, 29.94, 0.99), "fixed0.99": (49, 25.98, 0.99),
+               "fixed0.9": (115, 65.03, 0.9), "fixed0.7": (179, 97.94, 0.7), "fixed0.5": (61, 35.87, 0.5)},
+    "arm_episodic": {"adaptive": (0.8846, 0.98), "increasing": (0.8915, 0.98), "fixed0.98": (0.8884, 0.98),
+                     "fixed0.8": (0.8222, 0.8), "fixed0.7": (0.7833, 0.7), "fixed0.5": (0.6588, 0.5)},
+    "arm_continuing": {"adaptive": (464, 287.77, 0.7591), "increasing": (409, 194.74, 0.99),
+                       "fixed0.99": (256, 155.76, 0.99), "fixed0.9": (351, 212.87, 0.90),
+                       "fixed0.75": (421, 231.86, 0.75), "fixed0.5": (388, 189.09, 0.5)},
+}
+TASKS = {  # task: (figure of the measure, y label, figure of gamma, paper's table)
+    "tetris": ("fig08_tetris_lines.png", "lines per game", "fig09_tetris_gamma.png", "Table 2 (Tetris)"),
+    "arm_episodic": ("fig12_arm_success.png", "success ratio (last 100 episodes)", "fig13_arm_gamma.png",
+                     "Table 3 (episodic arm)"),
+    "arm_continuing": ("fig14_continuing_paths.png", "paths per episode", "fig15_continuing_gamma.png",
+                       "Table 4 (continuing arm)"),
+}
+
+
+# ---- the toy examples of section 3.2 -----------------------------------------------------------
+def q_every_k(gamma, reward, k):
+    """Return of a reward every k steps, the first k steps ahead: sum_j gamma^(jk-1) reward."""
+    gamma = np.asarray(gamma, float)
+    return reward * gamma ** (k - 1) / (1 - gamma ** k)
+
+
+def crossover_gamma(lo=0.01, hi=0.99, iters=100):
+    """The gamma where pi1 (1 every 2 steps) and pi2 (2 every 3 steps) are worth the same, by
+    bisection; the closed form is the root (sqrt(5) - 1) / 2 of gamma^2 + gamma - 1."""
+    def diff(g):
+        return q_every_k(g, 1, 2) - q_every_k(g, 2, 3)
+    for _ in range(iters):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if diff(mid) > 0 else (lo, mid)
+    return (lo + hi) / 2
+
+
+def uncertain_loop(gamma, rewards=(-1.0, 4.0), steps=5):
+    """Figure 3's pi1 as a continuing loop: a reward drawn from `rewards` (equally likely) on the
+    last of every `steps` steps. Returns (mean, variance) of the return from the loop's start:
+    E G = g^(k-1) E r / (1 - g^k), Var G = g^(2(k-1)) Var r / (1 - g^(2k)) (draws independent)."""
+    gamma, r = np.asarray(gamma, float), np.asarray(rewards, float)
+    mean = gamma ** (steps - 1) * r.mean() / (1 - gamma ** steps)
+    var = gamma ** (2 * (steps - 1)) * r.var() / (1 - gamma ** (2 * steps))
+    return mean, var
+
+
+def toy_figures(out):
+    g = np.linspace(0.3, 0.99, 300)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(g, q_every_k(g, 1, 2), label=r"$\pi_1$: 1 every 2 steps")
+    ax.plot(g, q_every_k(g, 2, 3), label=r"$\pi_2$: 2 every 3 steps")
+    gx = crossover_gamma()
+    ax.axvline(gx, color="grey", ls=":", label=f"crossover γ = {gx:.4f}")
+    ax.set(xlabel="γ", ylabel="Q", yscale="log", title="Figure 2: the optimal policy depends on γ")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "fig02_toy_continuing.png", dpi=120)
+    plt.close(fig)
+
+    g = np.linspace(0.3, 0.95, 300)
+    mean1, var1 = uncertain_loop(g)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.5))
+    a.plot(g, mean1, label=r"$\pi_1$: r ∈ {−1, 4} every 5 steps, mean")
+    a.fill_between(g, mean1 - np.sqrt(var1), mean1 + np.sqrt(var1), alpha=0.25, label=r"$\pi_1$: ± 1 sd of $G_1$")
+    a.plot(g, q_every_k(g, 2, 3), label=r"$\pi_2$: 2 every 3 steps (deterministic)")
+    a.set(xlabel="γ", ylabel="return from the loop's start", title="Figure 3: return and its spread")
+    a.legend(fontsize=7)
+    b.plot(g, var1, label=r"Var$(G_1 - V(s_1))$ = $\sum_k \gamma^{2k}$ Var $\delta_{1+k}$")
+    b.axhline(np.var([-1.0, 4.0]), color="grey", ls=":", label="Var of the one TD error at the reward step")
+    b.set(xlabel="γ", ylabel="variance", yscale="log", title=r"TD errors reaching $s_1$ ($\pi_1$, exact V)")
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig03_toy_uncertain.png", dpi=120)
+    plt.close(fig)
+
+
+# ---- statistics ---------------------------------------------------------------------------------
+def bootstrap_ci(values, n_boot=2000, level=0.95, seed=0):
+    """Percentile bootstrap CI of the mean over the first axis (the seeds): resample seeds with
+    replacement. `values` (S,) or (S, L); returns (low, high) of shape () or (L,)."""
+    values = np.asarray(values, float)
+    idx = np.random.default_rng(seed).integers(0, len(values), (n_boot, len(values)))
+    means = values[idx].mean(axis=1)
+    return tuple(np.percentile(means, [50 * (1 - level), 50 * (1 + level)], axis=0))
+
+
+def trailing_mean(y, window):
+    """Mean of the last `window` values at every point (fewer at the start)."""
+    c = np.concatenate([[0.0], np.cumsum(y, dtype=float)])
+    n = np.arange(1, len(y) + 1)
+    lo = np.maximum(0, n - window)
+    return (c[n] - c[lo]) / (n - lo)
+
+
+# ---- reading runs -------------------------------------------------------------------------------
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return {}
+    return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
+
+
+def load_task(folder):
+    """{setting: {seed: (episodes, updates)}} for every run folder under `folder`."""
+    runs = {}
+    for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+        m = RUN_NAME.match(run.name)
+        if m and (run / "episodes.csv").exists() and (run / "updates.csv").exists():
+            episodes, updates = read_csv(run / "episodes.csv"), read_csv(run / "updates.csv")
+            if episodes and updates:
+                runs.setdefault(m["mode"], {})[int(m["seed"])] = (episodes, updates)
+    return runs
+
+
+def setting_order(setting):
+    return (0, 0) if setting == "adaptive" else (1, 0) if setting == "increasing" else (2, -float(setting[5:]))
+
+
+def label(setting):
+    return setting if not setting.startswith("fixed") else f"γ = {setting[5:]}"
+
+
+def color(setting):
+    """One colour per setting in every figure: adaptive red, increasing purple, fixed γ blue→green."""
+    if setting == "adaptive":
+        return "tab:red"
+    if setting == "increasing":
+        return "tab:purple"
+    return plt.cm.viridis((0.99 - float(setting[5:])) / 0.55)
+
+
+def measure(task, episodes):
+    """The task's per-episode measure, as plotted in Fig. 8 / 12 / 14."""
+    if task == "tetris":
+        return episodes["lines"]
+    if task == "arm_episodic":
+        return trailing_mean(episodes["goal_reached"], 100)
+    return episodes["paths"]
+
+
+def curve_figure(task, runs, out):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for setting in sorted(runs, key=setting_order):
+        curves = [measure(task, ep) for ep, _ in runs[setting].values()]
+        length = min(len(c) for c in curves)
+        if length == 0:
+            continue
+        window = max(1, length // 50) if task != "arm_episodic" else 1  # light smoothing
+        stack = np.stack([trailing_mean(c[:length], window) for c in curves])
+        x = np.unique(np.linspace(0, length - 1, min(length, 400)).astype(int))
+        mean = stack[:, x].mean(axis=0)
+        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({len(curves)} seeds)")
+        if len(curves) > 1:
+            low, high = bootstrap_ci(stack[:, x])
+            ax.fill_between(x + 1, low, high, color=color(setting), alpha=0.2, lw=0)
+    fig_name, ylabel, _, _ = TASKS[task]
+    ax.set(xlabel="training episodes", ylabel=ylabel, title=f"{task}: mean over seeds, 95% bootstrap band")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / fig_name, dpi=120)
+    plt.close(fig)
+
+
+def gamma_figure(task, runs, out):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    finals = {}
+    for setting in sorted(runs, key=setting_order):
+        c = color(setting)
+        series = [(up["global_step"], up["gamma1"], up["gamma2"]) for _, up in runs[setting].values()]
+        for step, g1, g2 in series:
+            ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
+            if setting == "adaptive":
+                ax.plot(step, g2, color=c, lw=0.5, alpha=0.5, ls="--")
+        length = min(len(s[0]) for s in series)
+        ax.plot(series[0][0][:length], np.mean([s[1][:length] for s in series], axis=0), color=c, lw=2,
+                label=label(setting) + (" γ1" if setting == "adaptive" else ""))
+        if setting == "adaptive":
+            ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
+                    ls="--", label="adaptive γ2")
+        finals[setting] = {seed: float(up["gamma1"][-1]) for seed, (_, up) in runs[setting].items()}
+    ax.set(xlabel="training steps", ylabel="γ", title=f"{task}: discount factors (thin: seeds, bold: mean)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / TASKS[task][2], dpi=120)
+    plt.close(fig)
+    return finals
+
+
+def summarize(values):
+    values = np.asarray(values, float)
+    if len(values) < 2:
+        return f"{values.mean():.4g}"
+    low, high = bootstrap_ci(values)
+    return f"{values.mean():.4g} [{low:.4g}, {high:.4g}]"
+
+
+def per_seed(values):
+    return ", ".join(f"{v:.4g}" for v in values)
+
+
+def table(task, runs, finals):
+    lines = [f"### {TASKS[task][3]}", ""]
+    if task == "arm_episodic":
+        lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
+                  "Mean [95% bootstrap CI over seeds], then each seed.", "",
+                  "| setting | success ratio | per seed | final γ1 | paper: success | paper: γ1 |", "|---|---|---|---|---|---|"]
+    else:
+        what = "lines in a game" if task == "tetris" else "paths in an episode"
+        lines += [f"Maximum: the most {what} in any episode of training. Average: mean over each run's last "
+                  f"{LAST_FRACTION:.0%} of episodes. Mean [95% bootstrap CI over seeds], then each seed.", "",
+                  "| setting | maximum | average | per seed (max / avg) | final γ1 | paper: max | paper: avg | paper: γ1 |",
+                  "|---|---|---|---|---|---|---|---|"]
+    for setting in sorted(runs, key=setting_order):
+        seeds = sorted(runs[setting])
+        g1 = [finals[setting][s] for s in seeds]
+        paper = PAPER[task].get(setting)
+        if task == "arm_episodic":
+            success = [runs[setting][s][0]["goal_reached"][-100:].mean() for s in seeds]
+            ours = f"{summarize(success)} | {per_seed(success)} | {per_seed(g1)}"
+        else:
+            key = "lines" if task == "tetris" else "paths"
+            ep = [runs[setting][s][0][key] for s in seeds]
+            maxima = [e.max() for e in ep]
+            averages = [e[-max(1, int(np.ceil(LAST_FRACTION * len(e)))):].mean() for e in ep]
+            ours = (f"{summarize(maxima)} | {summarize(averages)} | "
+                    f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
+        theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
+        lines.append(f"| {label(setting)} ({len(seeds)} seeds) | {ours} | {theirs} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description="Make the paper's figures and tables from committed run logs.")
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="folder with one sub-folder per task")
+    parser.add_argument("--out", type=Path, default=HERE, help="where the PNGs and tables.md go")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    toy_figures(args.out)
+    print(f"toy examples: crossover γ = {crossover_gamma():.6f} (closed form {(5 ** 0.5 - 1) / 2:.6f})")
+    tables = ["# Tables 2-4: ours beside the paper's", "",
+              "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
+    for task in TASKS:
+        runs = load_task(args.data / task)
+        if not runs:
+            print(f"{task}: no runs under {args.data / task}, skipped")
+            continue
+        curve_figure(task, runs, args.out)
+        finals = gamma_figure(task, runs, args.out)
+        tables.append(table(task, runs, finals))
+        for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
+            print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
+    (args.out / "tables.md").write_text("\n".join(tables))
+    print(f"wrote figures and tables.md under {args.out}")
+
+
+if __name__ == "__main__":
+    main()
