@@ -1,0 +1,145 @@
+"""Run one task's grid of the paper (every discount setting x seeds) on this machine's cores.
+
+    python figures/grid.py tetris                  # PPO on Tetris: Fig. 8, 9, Table 2
+    python figures/grid.py arm_episodic            # SAC, episodic arm: Fig. 12, 13, Table 3
+    python figures/grid.py arm_continuing          # SAC, continuing arm: Fig. 14, 15, Table 4
+    python figures/grid.py tetris --print-commands > cmds.txt   # one line per run, from the repo root:
+    parallel -j 8 < cmds.txt                                   # GNU parallel, or a job array's lines
+
+Runs go to `runs/grid/<task>/<env>__<mode>__s<seed>/`. A run with `final.json` is finished and
+skipped; a run with a checkpoint is resumed (`--resume`), so stopping and restarting the grid loses
+at most the few minutes since each run's last checkpoint. Each run uses one torch thread; `--jobs`
+runs at a time (default: the core count). After every run, and when the grid stops, the small logs
+(`episodes.csv`, `updates.csv`, `args.json`, `final.json`) are copied to `figures/data/<task>/`,
+where `make_figures.py` reads them; checkpoints stay under `runs/`.
+"""
+
+import argparse
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+# Per-run budgets are picked so a whole grid takes about 2.5 hours on 2 cores (see the README).
+GRIDS = {
+    "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_000_000,
+                   gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"]),
+    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
+                         gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
+    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
+                           gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
+}
+SMALL_FILES = ("episodes.csv", "updates.csv", "args.json", "final.json")
+
+
+def mode_name(gamma):
+    return gamma if gamma in ("adaptive", "increasing") else f"fixed{float(gamma):g}"
+
+
+def rel(path):
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def plan(task, seeds, total_steps, runs_root):
+    """One (run folder, command) per setting and seed; commands run from the repository root."""
+    grid = GRIDS[task]
+    runs = []
+    for seed in seeds:  # seed-major: a grid cut short still has every setting at its first seeds
+        for gamma in grid["gammas"]:
+            run_dir = runs_root / task / f"{grid['env']}__{mode_name(gamma)}__s{seed}"
+            cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
+                   "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
+                   "--run-dir", rel(run_dir), "--torch-threads", "1", "--no-progress"]
+            runs.append((run_dir, cmd))
+    return runs
+
+
+def steps_done(run_dir):
+    """Global step of the run's last logged update (0 if none): read from the file's end."""
+    path = run_dir / "updates.csv"
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, path.stat().st_size - 4096))
+            last = f.read().decode(errors="ignore").strip().splitlines()[-1]
+        return int(float(last.split(",")[0]))
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
+def collect(run_dir, task):
+    target = ROOT / "figures" / "data" / task / run_dir.name
+    for name in SMALL_FILES:
+        if (run_dir / name).exists():
+            target.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(run_dir / name, target / name)
+
+
+def main():
+    parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.")
+    parser.add_argument("task", choices=sorted(GRIDS))
+    parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
+    parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: the task's)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
+    parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid")
+    parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
+    args = parser.parse_args()
+    if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
+        parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
+    runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root)
+    if args.print_commands:
+        for run_dir, cmd in runs:
+            resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
+            print(shlex.join(cmd + resume))
+        return
+    budget = int(runs[0][1][runs[0][1].index("--total-steps") + 1])
+    todo = [(d, c) for d, c in runs if not (d / "final.json").exists()]
+    print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
+          f"{budget:,} steps each, {args.jobs} at a time")
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    running, failed = {}, []
+    bar = tqdm(total=budget * len(runs), unit="step", unit_scale=True, smoothing=0.05)
+    bar.update(sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs))
+    try:
+        while todo or running:
+            while todo and len(running) < args.jobs:
+                run_dir, cmd = todo.pop(0)
+                run_dir.mkdir(parents=True, exist_ok=True)
+                resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
+                log = open(run_dir / "stdout.log", "a")
+                running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume, stdout=log, stderr=subprocess.STDOUT,
+                                                     env=env, cwd=ROOT), log)
+            time.sleep(5)
+            for run_dir, (proc, log) in list(running.items()):
+                if proc.poll() is not None:
+                    log.close()
+                    del running[run_dir]
+                    collect(run_dir, args.task)
+                    if proc.returncode != 0:
+                        failed.append(run_dir)
+            done = sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
+            bar.update(done - bar.n)
+            bar.set_postfix(running=len(running), failed=len(failed))
+    except KeyboardInterrupt:
+        print("\nstopping: the runs save a checkpoint; run the same command again to resume")
+        for proc, _ in running.values():
+            proc.send_signal(signal.SIGINT)
+        for run_dir, (proc, log) in running.items():
+            proc.wait()
+            log.close()
+            collect(run_dir, args.task)
+    bar.close()
+    for run_dir in failed:
+        print(f"failed: {run_dir} (see its stdout.log)")
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()
