@@ -33,7 +33,7 @@ JOINT_LIMIT = math.pi  # every joint lives in [-pi, pi]; no wrap-around (a real 
 MIN_GOAL_DISTANCE_IN_BETAS = 4.0  # goals start at least 4*beta away (3+ full steps)
 MAX_SAMPLING_TRIES = 10_000
 MODES = ("episodic", "continuing")
-DEFAULT_MAX_STEPS = {"episodic": 200, "continuing": 5000}
+DEFAULT_MAX_STEPS = {"episodic": 100, "continuing": 5000}
 
 
 class ArmEnv(gym.Env):
@@ -79,8 +79,10 @@ class ArmEnv(gym.Env):
 
     ## Starting State
     q_0 is uniform over the collision-free joint space [-pi, pi]^n_links (rejection sampling with
-    pymunk); q_goal likewise, at least ``4 * beta`` from the current q so that a goal is never
-    trivially close. Continuing mode draws each new goal the same way from the arrival pose.
+    pymunk). q_goal is uniform over the collision-free configurations whose Euclidean joint-space
+    distance from the current q lies in [4 * beta, max_goal_distance]: never trivially close, never
+    the whole joint range away. Continuing mode draws each new goal the same way from the arrival
+    pose.
     All randomness (start, goals, noise, goal reward) comes from ``self.np_random``; the same seed
     gives the same trajectory for the same actions.
 
@@ -96,14 +98,15 @@ class ArmEnv(gym.Env):
 
     ## Arguments
     ``ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
-    max_episode_steps=None, link_lengths=None, obstacles=None, render_mode=None)``
+    max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=1.5,
+    render_mode=None)``
 
     * ``mode="episodic"``: "episodic" or "continuing" (see above).
     * ``n_links=2``: two links make the smallest arm whose joint space has real detours around
       obstacles, and SAC learns it within a few tens of thousands of steps; 3 also works.
-    * ``beta=0.15`` rad per unit action: a straight path across joint space takes ~15-20 steps,
-      short enough for sparse-reward SAC, while the goal tolerance (= beta, as in the paper) is a
-      small fraction of the joint range so goals must be approached with care.
+    * ``beta=0.15`` rad per unit action: a goal is at most ~10 straight steps away (plus detours),
+      while the goal tolerance (= beta, as in the paper) is a small target (Euclidean ball of
+      radius 0.15 rad) that must be approached with care under the noise.
     * ``noise_std=0.03`` rad (= 0.2 * beta). Departure from the paper: it writes
       eps ~ N(0, 1), i.e. a standard deviation of 1 rad, which dwarfs beta and makes the motion a
       random walk no policy can steer. 0.2 * beta keeps the task learnable yet visibly uncertain
@@ -111,14 +114,22 @@ class ArmEnv(gym.Env):
     * ``collision_penalty=1.0``: the collision reward is ``-collision_penalty`` (give the
       magnitude, >= 0; the paper does not state its value). -1 is half the mean goal reward:
       enough that collisions are avoided, not so large that early exploration freezes.
-    * ``max_episode_steps=None``: 200 in episodic mode (several times the longest detour path),
-      5000 in continuing mode (room for hundreds of paths; the paper counts up to 464).
+    * ``max_episode_steps=None``: 100 in episodic mode (3x or more the longest detour to a goal
+      within 1.5 rad; wandering episodes end soon so SAC sees many start/goal pairs), 5000 in
+      continuing mode (room for hundreds of ~10-step paths; the paper counts up to 464).
     * ``link_lengths=None``: ``n_links`` equal links summing to 2.0, the reach the default
       obstacles are laid out for.
     * ``obstacles=None``: the default layout of 3 circles and 1 box at 1.2-2.0 from the base
       (``DEFAULT_OBSTACLES``), or none when ``n_links == 1`` (any obstacle within a single link's
       reach cuts its 1-D joint range in two and leaves goals unreachable). Otherwise a sequence of
       ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``; ``()`` for none.
+    * ``max_goal_distance=1.5`` rad (``None``: unbounded, goals anywhere in joint space). The paper
+      only says goals are random. With goals anywhere, a mean ~3.5 rad away and ~75 % of the
+      straight paths blocked, random exploration reaches under 1 % of the goals and SAC with the
+      sparse reward did not get off the ground in 20k steps (measured with stable-baselines3);
+      within 1.5 rad, random actions reach ~10 % of the goals, about a quarter of the straight
+      paths still hit an obstacle, and the continuing task gets short paths, as the paper's
+      hundreds of paths per episode suggest.
     * ``render_mode=None``: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     State for teaching and tests: ``env.q`` and ``env.q_goal`` (NumPy arrays, settable; setting
@@ -130,7 +141,7 @@ class ArmEnv(gym.Env):
 
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
-                 obstacles=None, render_mode=None):
+                 obstacles=None, max_goal_distance=1.5, render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
@@ -171,6 +182,13 @@ class ArmEnv(gym.Env):
         self.link_lengths = tuple(link_lengths)
         self.render_mode = render_mode
         self.min_goal_distance = MIN_GOAL_DISTANCE_IN_BETAS * self.beta
+        if max_goal_distance is None:
+            max_goal_distance = math.inf
+        if not (isinstance(max_goal_distance, (int, float, np.number))
+                and max_goal_distance > self.min_goal_distance):
+            raise ValueError(f"max_goal_distance must be None or > 4 * beta = {self.min_goal_distance:g} "
+                             f"(goals start at least 4 * beta away), got {max_goal_distance!r}")
+        self.max_goal_distance = float(max_goal_distance)
 
         self.action_space = spaces.Box(-1.0, 1.0, (n_links,), np.float32)
         high = np.concatenate([np.ones(2 * n_links), np.full(n_links, 2.0)]).astype(np.float32)
@@ -195,13 +213,14 @@ class ArmEnv(gym.Env):
             self._bodies.append(body)
             self._links.append(seg)
 
-        self._q = np.zeros(n_links)
-        self._q_goal = np.zeros(n_links)
+        # The state lives in plain Python lists: for 2-3 joints, float arithmetic is several
+        # times cheaper per step than NumPy calls on tiny arrays (the speed target is 20k steps/s).
+        self._q = [0.0] * n_links
+        self._q_goal = [0.0] * n_links
         self._place(self._q)
         self._steps = 0
         self._paths = 0
         self._collided = False
-        self._obs = np.empty(3 * n_links, dtype=np.float32)
         self._background = None
 
     # ---------------------------------------------------------------- geometry (pymunk)
@@ -210,7 +229,7 @@ class ArmEnv(gym.Env):
         x = y = angle = 0.0
         hit = False
         space = self.space
-        for body, seg, qi, length in zip(self._bodies, self._links, q.tolist(), self.link_lengths):
+        for body, seg, qi, length in zip(self._bodies, self._links, q, self.link_lengths):
             angle += qi
             body.position = (x, y)
             body.angle = angle
@@ -231,8 +250,9 @@ class ArmEnv(gym.Env):
     def _sample_free(self, away_from=None):
         rng = self.np_random
         for _ in range(MAX_SAMPLING_TRIES):
-            q = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, self.n_links)
-            if away_from is not None and math.dist(q.tolist(), away_from.tolist()) < self.min_goal_distance:
+            q = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, self.n_links).tolist()
+            if away_from is not None and not (self.min_goal_distance <= math.dist(q, away_from)
+                                              <= self.max_goal_distance):
                 continue
             if not self._place(q):
                 return q
@@ -241,14 +261,14 @@ class ArmEnv(gym.Env):
 
     # ---------------------------------------------------------------- state
     def _as_config(self, q, name):
-        q = np.array(q, dtype=np.float64).reshape(-1)
-        if q.shape != (self.n_links,) or not np.all(np.isfinite(q)):
+        arr = np.array(q, dtype=np.float64).reshape(-1)
+        if arr.shape != (self.n_links,) or not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be {self.n_links} finite joint angles, got {q!r}")
-        return q
+        return arr.tolist()
 
     @property
     def q(self):
-        return self._q.copy()
+        return np.array(self._q)
 
     @q.setter
     def q(self, value):
@@ -257,19 +277,16 @@ class ArmEnv(gym.Env):
 
     @property
     def q_goal(self):
-        return self._q_goal.copy()
+        return np.array(self._q_goal)
 
     @q_goal.setter
     def q_goal(self, value):
         self._q_goal = self._as_config(value, "q_goal")
 
     def _get_obs(self):
-        n, obs, q = self.n_links, self._obs, self._q
-        np.cos(q, out=obs[:n], casting="same_kind")
-        np.sin(q, out=obs[n:2 * n], casting="same_kind")
-        np.subtract(self._q_goal, q, out=obs[2 * n:], casting="same_kind")
-        obs[2 * n:] *= 1.0 / math.pi
-        return obs.copy()
+        q = self._q
+        return np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]
+                        + [(g - x) / math.pi for g, x in zip(self._q_goal, q)], dtype=np.float32)
 
     # ---------------------------------------------------------------- gymnasium API
     def reset(self, *, seed=None, options=None):
@@ -283,11 +300,16 @@ class ArmEnv(gym.Env):
         return self._get_obs(), {"goal_reached": False, "collision": False, "paths": 0}
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        q = self._q + self.beta * a
+        a = np.asarray(action).reshape(self.n_links).tolist()
+        beta, lim = self.beta, JOINT_LIMIT
         if self.noise_std > 0.0:
-            q += self.noise_std * self.np_random.standard_normal(self.n_links)
-        np.clip(q, -JOINT_LIMIT, JOINT_LIMIT, out=q)
+            eps = (self.noise_std * self.np_random.standard_normal(self.n_links)).tolist()
+        else:
+            eps = [0.0] * self.n_links
+        # Paper, section 5.2: q_{t+1} = q_t + beta * a_t + eps_t (action clipped to the Box, the
+        # result clipped to the joint limits).
+        q = [min(max(qi + beta * min(max(ai, -1.0), 1.0) + ei, -lim), lim)
+             for qi, ai, ei in zip(self._q, a, eps)]
         self._q = q
         self._steps += 1
         collision = self._place(q)
@@ -295,7 +317,7 @@ class ArmEnv(gym.Env):
         info = {"goal_reached": False, "collision": collision, "paths": self._paths}
         if collision:
             reward, terminated = -self.collision_penalty, True
-        elif math.dist(q.tolist(), self._q_goal.tolist()) <= self.beta:
+        elif math.dist(q, self._q_goal) <= self.beta:
             goal_reward = int(self.np_random.integers(1, 4))  # uniform over {1, 2, 3}
             reward = float(goal_reward)
             self._paths += 1
@@ -342,7 +364,7 @@ class ArmEnv(gym.Env):
     def _draw_arm(self, img, q, colour, joint):
         pts = [(0.0, 0.0)]
         angle = 0.0
-        for qi, length in zip(q.tolist(), self.link_lengths):
+        for qi, length in zip(q, self.link_lengths):
             angle += qi
             x, y = pts[-1]
             pts.append((x + length * math.cos(angle), y + length * math.sin(angle)))
