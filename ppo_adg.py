@@ -50,7 +50,7 @@ class Args:
     gae_lambda: float = _arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
     norm_adv: bool = _arg(True, "normalise A(gamma1) per minibatch for the policy loss")
     hidden: str = _arg("128,128", "hidden layer sizes of the actor and of each critic")
-    gamma1_init: float = _arg(0.5, "adaptive: initial gamma1 (lower bound)")
+    gamma1_init: float = _arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
     gamma2_init: float = _arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
     adapt_step: float = _arg(0.01, "c of Eq. 12")
     max_episode_steps: int = _arg(0, "time limit per game/episode (0: none; Tetris never truncates)")
@@ -96,10 +96,10 @@ def parse_args(argv=None):
         parser.error(str(e))
     if not 0.0 < args.gamma1_init <= args.gamma2_init < 1.0:
         parser.error("need 0 < --gamma1-init <= --gamma2-init < 1")
-    if min(args.num_envs, args.num_steps, args.update_epochs, args.num_minibatches) < 1:
-        parser.error("--num-envs, --num-steps, --update-epochs and --num-minibatches must be >= 1")
-    if (args.num_envs * args.num_steps) % args.num_minibatches:
-        parser.error("--num-envs * --num-steps must be divisible by --num-minibatches")
+    if min(args.num_envs, args.num_steps, args.update_epochs, args.num_minibatches) < 1 or \
+            (args.num_envs * args.num_steps) % args.num_minibatches:
+        parser.error("need --num-envs, --num-steps, --update-epochs, --num-minibatches >= 1, and "
+                     "--num-envs * --num-steps divisible by --num-minibatches")
     args.total_steps_given = any(a.split("=")[0] == "--total-steps" for a in argv)
     return args
 
@@ -344,9 +344,7 @@ def train(args):
                     with torch.no_grad():
                         for i, critic in enumerate(critics):
                             boot_buf[i, t, cut] = value(critic, final).numpy()
-                global_step += N
-                ep_ret += reward
-                ep_len += 1
+                global_step, ep_ret, ep_len = global_step + N, ep_ret + reward, ep_len + 1
                 ep_lines += step_lines(info, done)
                 for i in np.flatnonzero(done):
                     ep_csv.writerow([global_step, float(ep_ret[i]), int(ep_lines[i]), int(ep_len[i])])
@@ -458,8 +456,7 @@ def play(args):
     obs_dim = int(np.prod(env.observation_space.shape))
     actor = mlp(obs_dim, [int(h) for h in saved.hidden.split(",") if h], env.action_space.n, 0.01)
     actor.load_state_dict(ckpt["actor"])
-    obs, info = env.reset(seed=args.seed)
-    total, lines, steps, done = 0.0, 0, 0, False
+    (obs, info), total, lines, steps, done = env.reset(seed=args.seed), 0.0, 0, 0, False
     while not done:
         with torch.no_grad():
             action = int(actor(torch.as_tensor(obs[None], dtype=torch.float32)).argmax())

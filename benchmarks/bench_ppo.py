@@ -138,8 +138,9 @@ def main():
         best = {}
         for _ in range(args.repeats):  # interleaved, so a change in machine load hits all alike
             for name, fn in {**sb3, **ours}.items():
-                best[name] = max(best.get(name, 0.0), fn())
-                print(f"  {env_id:12s} {name:22s} {best[name]:8.0f} SPS", flush=True)
+                sps = fn()
+                best[name] = max(best.get(name, 0.0), sps)
+                print(f"  {env_id:12s} {name:22s} {sps:8.0f} SPS", flush=True)
         rows.append((env_id, s, best))
     print("\n| env | envs x steps, net | SB3 PPO SPS | ppo_adg fixed SPS | fixed / SB3 | adaptive two critics SPS "
           "| time vs fixed | adaptive met SPS | time vs fixed |")

@@ -31,6 +31,15 @@ def run_cli(*args, check=True):
     return proc
 
 
+def run_many(*arg_lists):
+    """Several CLI runs side by side (the machine has 2 cores; most of a short run is start-up)."""
+    procs = [subprocess.Popen([sys.executable, str(ROOT / "ppo_adg.py"), *args, "--no-progress"], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for args in arg_lists]
+    for proc in procs:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+
+
 def read_csv(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -49,10 +58,10 @@ def assert_same_logs(dir_a, dir_b):
 def cartpole_runs(tmp_path_factory):
     """One short CLI run per mode, shared by the smoke, determinism and resume tests."""
     root = tmp_path_factory.mktemp("cartpole")
-    runs = {}
-    for gamma in ("0.9", "increasing", "adaptive"):
-        runs[gamma] = root / gamma
-        run_cli(*CARTPOLE, "--gamma", gamma, "--total-steps", "3072", "--run-dir", str(runs[gamma]))
+    specs = {"0.9": ["--gamma", "0.9"], "increasing": ["--gamma", "increasing"], "adaptive": ["--gamma", "adaptive"],
+             "adaptive_again": ["--gamma", "adaptive"], "met": ["--gamma", "adaptive", "--adapt-step", "0.3"]}
+    runs = {name: root / name for name in specs}
+    run_many(*[[*CARTPOLE, *spec, "--total-steps", "3072", "--run-dir", str(runs[name])] for name, spec in specs.items()])
     return runs
 
 
@@ -237,9 +246,8 @@ def test_smoke_adaptive(cartpole_runs):
         assert float(r["sigma"]) == pytest.approx(correction(prev, float(r["delta"])))
 
 
-def test_adaptive_meets_then_uses_one_critic(tmp_path):
-    run = tmp_path / "met"
-    run_cli(*CARTPOLE, "--gamma", "adaptive", "--adapt-step", "0.3", "--total-steps", "3072", "--run-dir", str(run))
+def test_adaptive_meets_then_uses_one_critic(cartpole_runs):
+    run = cartpole_runs["met"]  # --adapt-step 0.3
     updates = read_csv(run / "updates.csv")
     final = json.loads((run / "final.json").read_text())
     met = final["met_update"]
@@ -250,9 +258,8 @@ def test_adaptive_meets_then_uses_one_critic(tmp_path):
         assert (r["adv2_mean"] == "") == (int(r["update"]) > met)
 
 
-def test_same_seed_same_logs(cartpole_runs, tmp_path):
-    again = tmp_path / "again"
-    run_cli(*CARTPOLE, "--gamma", "adaptive", "--total-steps", "3072", "--run-dir", str(again))
+def test_same_seed_same_logs(cartpole_runs):
+    again = cartpole_runs["adaptive_again"]  # the same command, run side by side with the first
     assert_same_logs(cartpole_runs["adaptive"], again)
     other = read_csv(cartpole_runs["0.9"] / "updates.csv")
     assert without_sps(other) != without_sps(read_csv(again / "updates.csv"))
@@ -296,7 +303,8 @@ def test_ctrl_c_then_resume_equals_uninterrupted(cartpole_runs, tmp_path):
 def test_tetris_smoke_resume_and_play(tmp_path):
     pytest.importorskip("tetris")
     full, part = tmp_path / "full", tmp_path / "part"
-    run_cli(*TETRIS, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full))
+    run_many([*TETRIS, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full)],
+             [*TETRIS, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part)])
     episodes = read_csv(full / "episodes.csv")
     assert episodes and list(episodes[0]) == ppo_adg.EPISODE_COLUMNS
     for r in episodes:  # every game ends in a game over (-1), each line is worth at least 1
@@ -304,7 +312,6 @@ def test_tetris_smoke_resume_and_play(tmp_path):
         assert (ret == -1.0) if lines == 0 else (ret >= lines - 1)
     assert len(read_csv(full / "updates.csv")) == 8
     # a finished short run extended with --resume equals one long run (the vector env is pickled)
-    run_cli(*TETRIS, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part))
     run_cli("--resume", "--run-dir", str(part), "--total-steps", "4096")
     assert_same_logs(full, part)
     proc = run_cli("--play", str(full / "checkpoint.pt"))
