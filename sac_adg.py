@@ -6,7 +6,9 @@ sac_continuous_action.py, but this is the value-network SAC of the paper (Haarno
 for each discount gamma_i a state-value net V_psi_i with a Polyak-averaged copy, an action-value
 net Q_theta_i trained on r + gamma_i * V'_psi_i(s') (Eq. 20), V_psi_i trained on
 E_{a~pi}[Q_theta_i(s, a) - alpha log pi(a|s)] (Eq. 19), a tanh-Gaussian policy trained on
-alpha log pi - Q_theta_1 (Eq. 21, where the paper drops alpha).
+alpha log pi - Q_theta_1 (Eq. 21, where the paper drops alpha). Departures, each said where made:
+two Q nets per discount and their minimum, as Haarnoja et al. 2018 do (`--no-twin-q`: the paper's
+one); Eq. 12/23 applied once per `--adapt-every` gradient steps (the paper's "epoch").
 
     python sac_adg.py --gamma adaptive --seed 1 --env-id PlanarArm-v0
     python sac_adg.py --gamma 0.98 --seed 1            # fixed discount
@@ -25,7 +27,6 @@ import signal
 import sys
 import time
 from collections import deque
-from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
@@ -41,22 +42,23 @@ RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "no_progress", "torch_t
 
 
 def arg(default, help, type=None):
-    return field(default=default, metadata={"help": help, "type": type})
+    return dataclasses.field(default=default, metadata={"help": help, "type": type})
 
 
-@dataclass
+@dataclasses.dataclass
 class Args:
     gamma: str = arg("adaptive", "'adaptive' (Eq. 12), 'increasing' (Eq. 23) or a fixed float in (0, 1)")
     seed: int = arg(1, "seed of torch, numpy and the env")
     env_id: str = arg("PlanarArm-v0", "gymnasium id with a Box action space")
-    total_steps: int = arg(60_000, "env steps (= gradient steps after learning starts)")
+    total_steps: int = arg(120_000, "env steps (= gradient steps after learning starts)")
     learning_starts: int = arg(2_000, "uniform-random steps that fill the buffer before updates")
     buffer_size: int = arg(100_000, "replay capacity (transitions)")
     batch_size: int = arg(128, "transitions per gradient step")
     hidden: int = arg(128, "units in each of the two hidden layers of every net")
     policy_lr: float = arg(3e-4, "Adam learning rate of the policy")
     q_lr: float = arg(1e-3, "Adam learning rate of the V and Q nets")
-    alpha: float = arg(0.02, "entropy weight (a constant, as in the paper)")
+    alpha: float = arg(0.005, "entropy weight (a constant, as in the paper)")
+    twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. 2018)")
     tau: float = arg(0.005, "Polyak rate of the target V nets")
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
     adapt_every: int = arg(100, "gradient steps per adaptation interval (Eq. 12/23, updates.csv)")
@@ -81,13 +83,11 @@ def parse_gamma(text):
     if text in ("adaptive", "increasing"):
         return text
     try:
-        g = float(text)
+        if 0.0 < float(text) < 1.0:  # nan fails too
+            return float(text)
     except ValueError:
-        g = math.nan
-    if not 0.0 < g < 1.0:  # also rejects nan
-        raise argparse.ArgumentTypeError(
-            f"expected 'adaptive', 'increasing' or a float strictly inside (0, 1), got {text!r}")
-    return g
+        pass
+    raise argparse.ArgumentTypeError(f"expected adaptive, increasing or a float strictly inside (0, 1), got {text!r}")
 
 
 def make_parser():
@@ -96,7 +96,8 @@ def make_parser():
     for f in dataclasses.fields(Args):
         flag = "--" + f.name.replace("_", "-")
         if f.type is bool:
-            p.add_argument(flag, action="store_true", help=f.metadata["help"])
+            p.add_argument(flag, action=argparse.BooleanOptionalAction if f.default else "store_true",
+                           default=f.default, help=f.metadata["help"])
         else:
             kind = parse_gamma if f.name == "gamma" else (f.metadata["type"] or f.type)
             p.add_argument(flag, type=kind, default=f.default,
@@ -159,13 +160,10 @@ class Critics(nn.Module):
             self.biases.append(nn.Parameter(torch.empty(k, 1, b).uniform_(-bound, bound)))
 
     def forward(self, x, detach=False):  # x: B x n_in -> K x B
-        h = x.expand(self.weights[0].shape[0], -1, -1)
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            if detach:  # the policy loss must move the action, not the critic (Eq. 21)
-                w, b = w.detach(), b.detach()
-            h = torch.baddbmm(b, h, w)
-            if i < len(self.weights) - 1:
-                h = F.relu(h)
+        h = x.expand(len(self.weights[0]), -1, -1)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):  # detach: Eq. 21 moves pi, not Q
+            h = torch.baddbmm(b.detach(), h, w.detach()) if detach else torch.baddbmm(b, h, w)
+            h = F.relu(h) if i < len(self.weights) - 1 else h
         return h.squeeze(-1)
 
 
@@ -217,7 +215,7 @@ class ReplayBuffer:
 
     def add(self, obs, action, reward, terminated, next_obs):
         row, o, a = self.data[self.pos], self.n_obs, self.n_act
-        row[:o], row[o:o + a], row[o + a], row[o + a + 1], row[o + a + 2:] = obs, action, reward, terminated, next_obs
+        row[:o], row[o:o + a], row[o + a:o + a + 2], row[o + a + 2:] = obs, action, (reward, terminated), next_obs
         self.pos, self.n = (self.pos + 1) % len(self.data), min(self.n + 1, len(self.data))
 
     def sample(self, rng, batch_size):
@@ -242,15 +240,16 @@ def make_env(args, parser, render_mode=None):
 
 
 def drop_second_set(nets, optimizer):
-    """gamma1 == gamma2: keep only critic set 1 (new parameters sliced from the old, Adam moments
-    too), so set 2 stops training and costs nothing from here on."""
+    """gamma1 == gamma2: keep only critic set 1 (its first half of every stacked net: new
+    parameters sliced from the old, Adam moments too), so set 2 stops training and costs nothing."""
     for plist in (plist for net in nets for plist in (net.weights, net.biases)):
         for i, old in enumerate(plist):
-            plist[i] = new = nn.Parameter(old.data[:1].clone())
+            plist[i] = new = nn.Parameter(old.data[:len(old) // 2].clone())
             for group in optimizer.param_groups:
                 group["params"] = [new if p is old else p for p in group["params"]]
             if old in optimizer.state:
-                optimizer.state[new] = {k: v[:1].clone() if v.dim() else v for k, v in optimizer.state.pop(old).items()}
+                optimizer.state[new] = {k: v[:len(old) // 2].clone() if v.dim() else v
+                                        for k, v in optimizer.state.pop(old).items()}
 
 
 EPISODE_COLS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
@@ -278,7 +277,8 @@ def train(args, parser):
     low, high = env.action_space.low.astype(np.float32), env.action_space.high.astype(np.float32)
     adaptive = args.gamma == "adaptive"
     actor = Actor(n_obs, n_act, args.hidden, low, high)
-    qf = Critics(2 if adaptive else 1, n_obs + n_act, args.hidden)   # Q_theta_i
+    n_q = 2 if args.twin_q else 1
+    qf = Critics((2 if adaptive else 1) * n_q, n_obs + n_act, args.hidden)   # Q_theta_i (n_q per set)
     vf = Critics(2 if adaptive else 1, n_obs, args.hidden)           # V_psi_i
     vf_target = copy.deepcopy(vf)                                    # V'_psi_i, Polyak-averaged
     nets = dict(actor=actor, qf=qf, vf=vf, vf_target=vf_target)
@@ -313,9 +313,9 @@ def train(args, parser):
             json.dump(dataclasses.asdict(args), f, indent=1)
     if os.path.exists(os.path.join(run_dir, "final.json")):
         os.remove(os.path.join(run_dir, "final.json"))  # unfinished again until the loop ends
-    recent = deque(s["recent"], maxlen=100)  # (goal reached, paths) of the last 100 episodes
-    ep_log = open(os.path.join(run_dir, "episodes.csv"), "a", newline="")
-    up_log = open(os.path.join(run_dir, "updates.csv"), "a", newline="")
+    recent = deque(s["recent"], maxlen=100)  # (goal reached, paths, return) of the last 100 episodes
+    ep_log = open(os.path.join(run_dir, "episodes.csv"), "a" if ckpt else "w", newline="")
+    up_log = open(os.path.join(run_dir, "updates.csv"), "a" if ckpt else "w", newline="")
     ep_csv, up_csv = csv.writer(ep_log), csv.writer(up_log)
     if ckpt is None:
         ep_csv.writerow(EPISODE_COLS), up_csv.writerow(UPDATE_COLS)
@@ -330,8 +330,8 @@ def train(args, parser):
         os.replace(ckpt_path + ".tmp", ckpt_path)  # a kill mid-save never leaves a broken checkpoint
 
     stop = []  # Ctrl-C is acted on at the end of the step, so the checkpoint is a consistent state
-    old_handler = signal.signal(signal.SIGINT, lambda *a: stop.append(1) if not stop else signal.default_int_handler(*a))
-    gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:qf.weights[0].shape[0]])
+    old_handler = signal.signal(signal.SIGINT, lambda *a: signal.default_int_handler(*a) if stop else stop.append(1))
+    gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:len(vf.weights[0])])
     t_start = t_log = t_ckpt = time.monotonic()
     step_log, wall0 = s["global_step"], s["wall_time"]
     bar = tqdm(total=args.total_steps, initial=s["global_step"], disable=args.no_progress, unit="step",
@@ -349,7 +349,7 @@ def train(args, parser):
         obs = next_obs
         if terminated or truncated:
             arm = "paths" in info  # other envs leave the arm columns empty
-            recent.append((s["ep_goal"], info.get("paths", 0)))
+            recent.append((s["ep_goal"] if arm else None, info.get("paths"), s["ep_return"]))
             ep_csv.writerow([step, f"{s['ep_return']:.6g}", s["ep_len"], int(s["ep_goal"]) if arm else "",
                              int(info["collision"]) if arm else "", info["paths"] if arm else ""])
             ep_log.flush()
@@ -360,19 +360,21 @@ def train(args, parser):
             s["update"] += 1
             k = len(gammas)  # critic sets still training: 2 until gamma1 meets gamma2
             b_obs, b_act, b_rew, b_term, b_next = rb.sample(rng, args.batch_size)
-            alpha = args.alpha
             a_pi, logp_pi, mean, log_std = actor.sample(b_obs)  # one sample serves Eq. 19 and Eq. 21
             with torch.no_grad():
                 v_next = vf_target(b_next)
-            q = qf(torch.cat([b_obs, b_act], 1))
-            q_pi = qf(torch.cat([b_obs, a_pi], 1), detach=True)
+            q = qf(torch.cat([b_obs, b_act], 1)).view(k, n_q, -1)  # set x twin x batch
+            # Departure from the paper's one Q_theta_i per set (--no-twin-q): as Haarnoja et al. 2018
+            # do, use the minimum of two Q nets wherever Q is used (V target, policy loss, A). With one
+            # Q net, Q here overshoots the largest possible return (3) and the arm learns far slower.
+            q_pi = qf(torch.cat([b_obs, a_pi], 1), detach=True).view(k, n_q, -1).min(1).values
             v = vf(b_obs)
             log_row = s["update"] % args.adapt_every == 0
             if log_row:  # Algorithm A2 lines 5-12: judge the discounts before this step trains with them
                 with torch.no_grad():
                     delta = (soft_q_target(b_rew, b_term, v_next[0], gammas[0]) - q[0]).pow(2).mean().item()
                     logp_b = actor.log_prob(mean, log_std, action=b_act)  # log pi of the replay batch's actions
-                    adv_means = (q - alpha * logp_b - v).mean(1).tolist()  # Eq. 22
+                    adv_means = (q.min(1).values - args.alpha * logp_b - v).mean(1).tolist()  # Eq. 22
                 sigma = correction(s["delta_prev"], delta)  # Eq. 13
                 s["delta_prev"] = delta
                 if args.gamma == "increasing":
@@ -381,10 +383,10 @@ def train(args, parser):
                     s["gamma1"], s["gamma2"] = adapt_discounts(s["gamma1"], s["gamma2"], *adv_means, sigma, args.c)
                 gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:k])
             q_target = soft_q_target(b_rew, b_term, v_next, gammas)         # Eq. 20
-            v_target = (q_pi - alpha * logp_pi).detach()                    # Eq. 19, a ~ pi
-            q_loss = 0.5 * (q - q_target).pow(2).mean(1)
+            v_target = (q_pi - args.alpha * logp_pi).detach()                    # Eq. 19, a ~ pi
+            q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))
             v_loss = 0.5 * (v - v_target).pow(2).mean(1)
-            policy_loss = (alpha * logp_pi - q_pi[0]).mean()                # Eq. 21, Q_theta1 only
+            policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()                # Eq. 21, Q_theta1 only
             loss = q_loss.sum() + v_loss.sum() + policy_loss
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
@@ -407,9 +409,8 @@ def train(args, parser):
                     gammas = gammas[:1]
                     tqdm.write(f"gamma1 met gamma2 at {s['gamma1']:.4f} (step {step}); set 2 stops training")
                 postfix = dict(sps=f"{sps:.0f}", gamma1=f"{s['gamma1']:.3f}")
-                if recent and "paths" in info:
-                    postfix |= dict(success=f"{np.mean([g for g, _ in recent]):.2f}",
-                                    paths=f"{np.mean([p for _, p in recent]):.1f}")
+                if recent and recent[0][0] is not None:  # an arm env: Table 3 and Table 4 measures
+                    postfix["success"], postfix["paths"] = (f"{np.mean([e[i] for e in recent]):.2f}" for i in (0, 1))
                 bar.set_postfix(postfix, refresh=False)
         bar.update(1)
         if stop or time.monotonic() - t_ckpt > 60 * args.checkpoint_minutes:
@@ -423,9 +424,9 @@ def train(args, parser):
     signal.signal(signal.SIGINT, old_handler)
     save_checkpoint()
     final = dict(total_steps=s["global_step"], gamma1=s["gamma1"], gamma2=s["gamma2"], met_step=s["met_step"],
-                 wall_time=round(s["wall_time"], 2), episodes=len(recent),
-                 success_ratio=float(np.mean([g for g, _ in recent])) if recent else None,
-                 mean_paths=float(np.mean([p for _, p in recent])) if recent else None)
+                 wall_time=round(s["wall_time"], 2), episodes=len(recent))
+    for key, i in (("success_ratio", 0), ("mean_paths", 1), ("mean_return", 2)):  # over the last 100 episodes
+        final[key] = float(np.mean([e[i] for e in recent])) if recent and recent[0][i] is not None else None
     with open(os.path.join(run_dir, "final.json"), "w") as f:
         json.dump(final, f, indent=1)
     return final
@@ -443,8 +444,8 @@ def play(args, parser):
     ckpt = torch.load(args.play, weights_only=False)
     saved = Args(**ckpt["args"])
     env = make_env(saved, parser, render_mode="rgb_array")
-    space = env.action_space
-    actor = Actor(env.observation_space.shape[0], space.shape[0], saved.hidden, space.low, space.high)
+    actor = Actor(env.observation_space.shape[0], env.action_space.shape[0], saved.hidden, env.action_space.low,
+                  env.action_space.high)
     actor.load_state_dict(ckpt["actor"])
     episodes = []
     for ep in range(args.play_episodes):
@@ -486,7 +487,7 @@ def main(argv=None):
                           "--hidden and --torch-threads must be >= 1"),
                      (0 < args.tau <= 1, "--tau must be in (0, 1]"), (args.c > 0, "--c must be > 0"),
                      (args.alpha >= 0, "--alpha must be >= 0"),
-                     (0 < args.gamma1_init <= args.gamma2_init < 1, "need 0 < --gamma1-init <= --gamma2-init < 1")]:
+                     (0 < args.gamma1_init <= args.gamma2_init < 1, "need 0 < gamma1-init <= gamma2-init < 1")]:
         if not ok:
             parser.error(what)
     return train(args, parser)

@@ -215,7 +215,8 @@ def test_adaptive_smoke_meets_and_drops_set_two(adaptive_run):
 @pytest.mark.parametrize("gamma,env_id", [("0.9", "PlanarArm-v0"), ("increasing", "PlanarArmContinuing-v0")])
 def test_fixed_and_increasing_smoke(gamma, env_id, tmp_path):
     pytest.importorskip("arm_env")
-    p = run("--gamma", gamma, "--seed", "1", "--env-id", env_id, *TINY, "--runs-root", str(tmp_path))
+    extra = ["--no-twin-q"] if gamma == "0.9" else []                 # the paper-literal one-Q-per-set path
+    p = run("--gamma", gamma, "--seed", "1", "--env-id", env_id, *TINY, *extra, "--runs-root", str(tmp_path))
     assert p.returncode == 0, p.stderr
     mode = "fixed0.9" if gamma == "0.9" else gamma
     eps, ups, final = check_logs(tmp_path / f"{env_id}__{mode}__s1", float(gamma) if gamma == "0.9" else gamma)
