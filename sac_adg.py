@@ -309,8 +309,8 @@ def train(args, parser):
                 f.writelines(lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= s["global_step"]])
     else:
         obs, _ = env.reset(seed=args.seed)
-        with open(os.path.join(run_dir, "args.json"), "w") as f:
-            json.dump(dataclasses.asdict(args), f, indent=1)
+    with open(os.path.join(run_dir, "args.json"), "w") as f:  # the arguments in force (a resume may extend)
+        json.dump(dataclasses.asdict(args), f, indent=1)
     if os.path.exists(os.path.join(run_dir, "final.json")):
         os.remove(os.path.join(run_dir, "final.json"))  # unfinished again until the loop ends
     recent = deque(s["recent"], maxlen=100)  # (goal reached, paths, return) of the last 100 episodes
