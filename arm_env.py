@@ -18,15 +18,14 @@ import pymunk
 from gymnasium import spaces
 
 # Default obstacle layout for a total reach of 2.0 (base at the origin). Every obstacle starts
-# farther than 1.04 from the base (first link of the 2-link arm plus its half-thickness), so no
+# farther than 1.04 (nearest points 1.28, 1.58, 1.33) from the base (first link of the 2-link arm plus its half-thickness), so no
 # obstacle can block a whole band of the first joint: free joint space stays one connected piece
 # and every goal is reachable, yet straight joint-space paths often sweep the outer links through
 # an obstacle, so the policy has to detour.
 DEFAULT_OBSTACLES = (
-    ("circle", 1.30, 0.80, 0.30),
-    ("circle", -0.60, 1.45, 0.25),
-    ("box", -1.70, -0.90, -1.20, -0.40),
-    ("circle", 0.70, -1.40, 0.30),
+    ("circle", 1.30, 0.80, 0.25),
+    ("circle", -0.30, 1.75, 0.20),
+    ("box", -1.60, -0.80, -1.25, -0.45),
 )
 LINK_RADIUS = 0.04  # half-thickness of a link segment (workspace units)
 JOINT_LIMIT = math.pi  # every joint lives in [-pi, pi]; no wrap-around (a real joint stop)
@@ -98,15 +97,15 @@ class ArmEnv(gym.Env):
 
     ## Arguments
     ``ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
-    max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=1.5,
+    max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=1.0,
     render_mode=None)``
 
     * ``mode="episodic"``: "episodic" or "continuing" (see above).
     * ``n_links=2``: two links make the smallest arm whose joint space has real detours around
       obstacles, and SAC learns it within a few tens of thousands of steps; 3 also works.
-    * ``beta=0.15`` rad per unit action: a goal is at most ~10 straight steps away (plus detours),
-      while the goal tolerance (= beta, as in the paper) is a small target (Euclidean ball of
-      radius 0.15 rad) that must be approached with care under the noise.
+    * ``beta=0.15`` rad per unit action: a goal is 4-7 straight steps away (plus any detour), and
+      the goal tolerance (= beta, as in the paper: a Euclidean ball of radius 0.15 rad) is small
+      next to the joint range, so goals must be approached with care under the noise.
     * ``noise_std=0.03`` rad (= 0.2 * beta). Departure from the paper: it writes
       eps ~ N(0, 1), i.e. a standard deviation of 1 rad, which dwarfs beta and makes the motion a
       random walk no policy can steer. 0.2 * beta keeps the task learnable yet visibly uncertain
@@ -114,22 +113,24 @@ class ArmEnv(gym.Env):
     * ``collision_penalty=1.0``: the collision reward is ``-collision_penalty`` (give the
       magnitude, >= 0; the paper does not state its value). -1 is half the mean goal reward:
       enough that collisions are avoided, not so large that early exploration freezes.
-    * ``max_episode_steps=None``: 100 in episodic mode (3x or more the longest detour to a goal
-      within 1.5 rad; wandering episodes end soon so SAC sees many start/goal pairs), 5000 in
-      continuing mode (room for hundreds of ~10-step paths; the paper counts up to 464).
+    * ``max_episode_steps=None``: 100 in episodic mode (many times the longest detour to a goal
+      within 1 rad; a lost arm is cut off soon, so SAC sees many start/goal pairs), 5000 in
+      continuing mode (room for hundreds of ~5-10-step paths; the paper counts up to 464).
     * ``link_lengths=None``: ``n_links`` equal links summing to 2.0, the reach the default
       obstacles are laid out for.
-    * ``obstacles=None``: the default layout of 3 circles and 1 box at 1.2-2.0 from the base
-      (``DEFAULT_OBSTACLES``), or none when ``n_links == 1`` (any obstacle within a single link's
+    * ``obstacles=None``: the default layout of 2 circles and 1 box, 1.28-1.95 from the base
+      (``DEFAULT_OBSTACLES``): 9 % of joint space collides, a straight-line policy hits an
+      obstacle in ~14 % of the episodes and random actions in ~40 %, yet the free joint space is
+      one connected piece (every goal is reachable). Or none when ``n_links == 1`` (any obstacle within a single link's
       reach cuts its 1-D joint range in two and leaves goals unreachable). Otherwise a sequence of
       ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``; ``()`` for none.
-    * ``max_goal_distance=1.5`` rad (``None``: unbounded, goals anywhere in joint space). The paper
-      only says goals are random. With goals anywhere, a mean ~3.5 rad away and ~75 % of the
-      straight paths blocked, random exploration reaches under 1 % of the goals and SAC with the
-      sparse reward did not get off the ground in 20k steps (measured with stable-baselines3);
-      within 1.5 rad, random actions reach ~10 % of the goals, about a quarter of the straight
-      paths still hit an obstacle, and the continuing task gets short paths, as the paper's
-      hundreds of paths per episode suggest.
+    * ``max_goal_distance=1.0`` rad (``None``: unbounded, goals anywhere in joint space). The paper
+      only says goals are random. With goals anywhere (mean ~3.5 rad away) random actions reach
+      under 1 % of them and SAC with the sparse reward stayed under 10 % success (measured: SB3 for
+      20k steps, sac_adg.py for 60k);
+      within 1 rad random actions reach ~15 % of the goals, which is what lets the sparse reward
+      be learned in a few tens of thousands of steps, and the continuing task gets short paths,
+      as the paper's hundreds of paths per episode suggest.
     * ``render_mode=None``: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     State for teaching and tests: ``env.q`` and ``env.q_goal`` (NumPy arrays, settable; setting
@@ -141,7 +142,7 @@ class ArmEnv(gym.Env):
 
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
-                 obstacles=None, max_goal_distance=1.5, render_mode=None):
+                 obstacles=None, max_goal_distance=1.0, render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
@@ -248,12 +249,27 @@ class ArmEnv(gym.Env):
         return hit
 
     def _sample_free(self, away_from=None):
-        rng = self.np_random
+        """A uniform collision-free q in the joint limits; with away_from, one whose distance from
+        it lies in [min_goal_distance, max_goal_distance] (rejection sampling)."""
+        rng, n, lim = self.np_random, self.n_links, JOINT_LIMIT
+        shell = away_from is not None and self.max_goal_distance < math.inf
+        if shell:  # sample the shell itself: far fewer rejections than drawing from the whole box
+            lo, hi = self.min_goal_distance ** n, self.max_goal_distance ** n
         for _ in range(MAX_SAMPLING_TRIES):
-            q = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, self.n_links).tolist()
-            if away_from is not None and not (self.min_goal_distance <= math.dist(q, away_from)
-                                              <= self.max_goal_distance):
-                continue
+            if shell:
+                # uniform direction, radius with density ~ r^(n-1): uniform in the n-d shell
+                d = rng.standard_normal(n)
+                norm = math.sqrt(float(d @ d))
+                if norm == 0.0:
+                    continue
+                r = (lo + (hi - lo) * rng.random()) ** (1.0 / n)
+                q = [c + r * x / norm for c, x in zip(away_from, d.tolist())]
+                if max(abs(x) for x in q) > lim:
+                    continue
+            else:
+                q = rng.uniform(-lim, lim, n).tolist()
+                if away_from is not None and math.dist(q, away_from) < self.min_goal_distance:
+                    continue
             if not self._place(q):
                 return q
         raise RuntimeError(f"no collision-free configuration found in {MAX_SAMPLING_TRIES} tries: "

@@ -51,7 +51,7 @@ def test_reset_start_and_goal_collision_free_and_apart():
     for seed in range(50):
         env.reset(seed=seed)
         assert not env.collides(env.q) and not env.collides(env.q_goal)
-        assert 4 * env.beta <= np.linalg.norm(env.q_goal - env.q) <= 1.5
+        assert 4 * env.beta <= np.linalg.norm(env.q_goal - env.q) <= env.max_goal_distance == 1.0
         assert np.all(np.abs(env.q) <= np.pi) and np.all(np.abs(env.q_goal) <= np.pi)
 
 
