@@ -419,8 +419,9 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description="Write one rendered frame of the planar arm.")
     parser.add_argument("--frame", default="figures/arm_frame.png", help="output PNG path")
     parser.add_argument("--seed", type=int, default=0, help="reset seed for start and goal")
-    parser.add_argument("--steps", type=int, default=6,
-                        help="steps of a greedy straight-line policy before the frame is taken")
+    parser.add_argument("--steps", type=int, default=0,
+                        help="steps of a straight-line policy before the frame (it ignores the "
+                             "obstacles, so it may collide: the arm is then drawn red)")
     args = parser.parse_args()
     if args.steps < 0:
         parser.error("--steps must be >= 0")
@@ -428,7 +429,7 @@ if __name__ == "__main__":
 
     env = ArmEnv(render_mode="rgb_array")
     env.reset(seed=args.seed)
-    for _ in range(args.steps):  # move toward the goal so the frame shows the arm mid-path
+    for _ in range(args.steps):
         _, _, terminated, truncated, _ = env.step(np.clip((env.q_goal - env.q) / env.beta, -1, 1))
         if terminated or truncated:
             break
