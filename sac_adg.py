@@ -464,7 +464,7 @@ def play(args, parser):
     fig.savefig(out + ".png", dpi=80, bbox_inches="tight")
     written = [out + ".png"]
     if animation.writers.is_available("pillow"):
-        frames = [f for ep in episodes for f in ep]
+        frames = [f for ep in episodes for f in ep][::max(1, sum(map(len, episodes)) // 300)]  # <= ~300 frames
         fig, ax = plt.subplots(figsize=(3, 3))
         image = ax.imshow(frames[0])
         ax.set_axis_off()

@@ -9,8 +9,9 @@ env, network sizes (two hidden layers) and batch size for all three, measured in
 Timing is the same for every agent: the env is wrapped so each `step` call is time-stamped, and
 steps/s is taken between the env step `--warmup` steps after learning starts and the last one, so
 process start-up, imports, network construction and the final checkpoint are all left out.
-Runs are interleaved (A, B, C, A, B, C, ...) and the median of the repeats is reported, so a
-neighbour's load on the shared cores hits every agent alike. Needs the `bench` extra
+Runs are interleaved, each repeat in a rotated order (A B C, B C A, C A B, ...), and a ratio is
+the median over repeats of the agent's steps/s over SB3's in the same repeat: a neighbour's load
+on the shared cores, which drifts over minutes, then hits both sides of each ratio alike. Needs the `bench` extra
 (stable-baselines3); it is imported only here, never by the agent.
 """
 import argparse
@@ -109,24 +110,26 @@ def main():
               f"SB3 SAC {stable_baselines3.__version__}": lambda d: run_sb3(args)}
     results = {name: [] for name in agents}
     with tempfile.TemporaryDirectory() as tmp:
+        names = list(agents)
         for rep in range(args.repeats):
-            for i, (name, fn) in enumerate(agents.items()):
-                results[name].append(fn(os.path.join(tmp, f"{i}_{rep}")))
+            for name in names[rep % 3:] + names[:rep % 3]:
+                results[name].append(agents[name](os.path.join(tmp, f"{names.index(name)}_{rep}")))
                 print(f"  repeat {rep + 1}/{args.repeats}  {name}: {results[name][-1]:.0f} steps/s",
                       file=sys.stderr)
-    sb3 = statistics.median(results[f"SB3 SAC {stable_baselines3.__version__}"])
+    sb3 = results[f"SB3 SAC {stable_baselines3.__version__}"]
     targets = ["≥ 1.2", "≥ 0.7", "1"]
     print(f"\n{args.env_id}, 2×{args.hidden} MLPs, batch {args.batch_size}, 1 torch thread, {args.steps} timed steps "
           f"after {args.learning_starts} random + {args.warmup} warm-up steps, median of {args.repeats} "
           f"interleaved runs; {time.strftime('%Y-%m-%d')}, {cpu_name()}, "
           f"{os.cpu_count()} cores, torch {torch.__version__}, numpy {np.__version__}\n")
-    print("| agent | nets trained per step | steps/s (median) | all runs | ratio vs SB3 | target |")
+    print("| agent | nets trained per step | steps/s (median) | all runs | ratio vs SB3 (median) | target |")
     print("|---|---|---|---|---|---|")
     nets = ["policy, twin Q, V (+ V target)", "policy, 2 × (twin Q, V) (+ 2 V targets)",
             "policy, twin Q (+ 2 Q targets)"]
     for (name, values), net, target in zip(results.items(), nets, targets):
-        med = statistics.median(values)
-        print(f"| {name} | {net} | {med:.0f} | {', '.join(f'{v:.0f}' for v in values)} | {med / sb3:.2f} | {target} |")
+        ratio = statistics.median(v / b for v, b in zip(values, sb3))
+        print(f"| {name} | {net} | {statistics.median(values):.0f} | {', '.join(f'{v:.0f}' for v in values)} | "
+              f"{ratio:.2f} | {target} |")
     print(f"\nNotes: SB3's SAC is the later SAC form (twin Q and their target copies, no V net), here with the "
           f"same constant entropy weight ({sac_adg.Args.alpha}) and gamma 0.98; sac_adg.py is the paper's "
           "value-network SAC (per discount: twin Q, V and a target V), its adaptive run keeping both critic sets "

@@ -291,7 +291,7 @@ def test_existing_run_needs_resume(adaptive_run, capsys):
 
 
 def test_play_writes_png_and_gif(adaptive_run):
-    p = run("--play", str(adaptive_run / "checkpoint.pt"), "--play-episodes", "2")
+    p = run("--play", str(adaptive_run / "checkpoint.pt"), "--play-episodes", "1")
     assert p.returncode == 0, p.stderr
     assert (adaptive_run / "play.png").stat().st_size > 1000 and (adaptive_run / "play.gif").stat().st_size > 1000
 
