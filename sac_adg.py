@@ -338,10 +338,7 @@ def train(args, parser):
                mininterval=1.0, dynamic_ncols=True)
     while s["global_step"] < args.total_steps:
         s["global_step"] = step = s["global_step"] + 1
-        if step <= args.learning_starts:
-            action = rng.uniform(low, high).astype(np.float32)
-        else:
-            action = actor.act(obs)
+        action = rng.uniform(low, high).astype(np.float32) if step <= args.learning_starts else actor.act(obs)
         next_obs, reward, terminated, truncated, info = env.step(action)
         rb.add(obs, action, reward, terminated, next_obs)  # next_obs: the true final obs, also when truncated
         s["ep_return"], s["ep_len"] = s["ep_return"] + float(reward), s["ep_len"] + 1
@@ -463,8 +460,8 @@ def play(args, parser):
             ax.imshow(frames[i]), ax.set_axis_off(), ax.set_title(f"t={i}", fontsize=8)
     fig.savefig(out + ".png", dpi=80, bbox_inches="tight")
     written = [out + ".png"]
-    if animation.writers.is_available("pillow"):
-        frames = [f for ep in episodes for f in ep][::max(1, sum(map(len, episodes)) // 300)]  # <= ~300 frames
+    if animation.writers.is_available("pillow"):  # pillow comes with matplotlib
+        frames = [f for ep in episodes for f in ep][::-(-sum(map(len, episodes)) // 300)]  # <= 300 frames
         fig, ax = plt.subplots(figsize=(3, 3))
         image = ax.imshow(frames[0])
         ax.set_axis_off()
@@ -481,15 +478,13 @@ def main(argv=None):
     args = Args(**vars(parser.parse_args(argv)))
     if args.play:
         return play(args, parser)
-    for ok, what in [(min(args.total_steps, args.learning_starts, args.batch_size, args.buffer_size,
-                              args.adapt_every, args.hidden, args.torch_threads) >= 1,
-                          "--total-steps, --learning-starts, --batch-size, --buffer-size, --adapt-every, "
-                          "--hidden and --torch-threads must be >= 1"),
-                     (0 < args.tau <= 1, "--tau must be in (0, 1]"), (args.c > 0, "--c must be > 0"),
-                     (args.alpha >= 0, "--alpha must be >= 0"),
+    counts = ("total_steps", "learning_starts", "batch_size", "buffer_size", "adapt_every", "hidden", "torch_threads")
+    for ok, what in [(min(getattr(args, k) for k in counts) >= 1, f"--{', --'.join(counts)} must be >= 1"),
+                     (0 < args.tau <= 1, "--tau must be in (0, 1]"),
+                     (args.c > 0 and args.alpha >= 0, "need --c > 0 and --alpha >= 0"),
                      (0 < args.gamma1_init <= args.gamma2_init < 1, "need 0 < gamma1-init <= gamma2-init < 1")]:
         if not ok:
-            parser.error(what)
+            parser.error(what.replace("_", "-"))
     return train(args, parser)
 
 
