@@ -17,11 +17,11 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
-# Default obstacle layout for a total reach of 2.0 (base at the origin). Every obstacle starts
-# farther than 1.04 (nearest points 1.28, 1.58, 1.33) from the base (first link of the 2-link arm plus its half-thickness), so no
-# obstacle can block a whole band of the first joint: free joint space stays one connected piece
-# and every goal is reachable, yet straight joint-space paths often sweep the outer links through
-# an obstacle, so the policy has to detour.
+# Default obstacle layout for a total reach of 2.0 (base at the origin). Every obstacle is farther
+# from the base (nearest points 1.28, 1.58, 1.33) than the first link of the 2-link arm reaches
+# (1.04 with its half-thickness), so no obstacle blocks a whole band of the first joint: the free
+# joint space stays one connected piece and every goal is reachable, yet some straight joint-space
+# paths sweep the forearm through an obstacle, so the policy has to learn detours.
 DEFAULT_OBSTACLES = (
     ("circle", 1.30, 0.80, 0.25),
     ("circle", -0.30, 1.75, 0.20),
@@ -109,7 +109,7 @@ class ArmEnv(gym.Env):
     * ``noise_std=0.03`` rad (= 0.2 * beta). Departure from the paper: it writes
       eps ~ N(0, 1), i.e. a standard deviation of 1 rad, which dwarfs beta and makes the motion a
       random walk no policy can steer. 0.2 * beta keeps the task learnable yet visibly uncertain
-      (the noise alone moves the arm about half a goal tolerance in ~6 steps).
+      (in 6 steps the noise alone moves each joint by half a goal tolerance, std 0.07 rad).
     * ``collision_penalty=1.0``: the collision reward is ``-collision_penalty`` (give the
       magnitude, >= 0; the paper does not state its value). -1 is half the mean goal reward:
       enough that collisions are avoided, not so large that early exploration freezes.
@@ -121,16 +121,17 @@ class ArmEnv(gym.Env):
     * ``obstacles=None``: the default layout of 2 circles and 1 box, 1.28-1.95 from the base
       (``DEFAULT_OBSTACLES``): 9 % of joint space collides, a straight-line policy hits an
       obstacle in ~14 % of the episodes and random actions in ~40 %, yet the free joint space is
-      one connected piece (every goal is reachable). Or none when ``n_links == 1`` (any obstacle within a single link's
-      reach cuts its 1-D joint range in two and leaves goals unreachable). Otherwise a sequence of
-      ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``; ``()`` for none.
+      one connected piece (every goal is reachable). None when ``n_links == 1``: any obstacle
+      within a single link's reach cuts its 1-D joint range in two and leaves goals unreachable.
+      Otherwise a sequence of ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``;
+      ``()`` for none.
     * ``max_goal_distance=1.0`` rad (``None``: unbounded, goals anywhere in joint space). The paper
       only says goals are random. With goals anywhere (mean ~3.5 rad away) random actions reach
-      under 1 % of them and SAC with the sparse reward stayed under 10 % success (measured: SB3 for
-      20k steps, sac_adg.py for 60k);
-      within 1 rad random actions reach ~15 % of the goals, which is what lets the sparse reward
-      be learned in a few tens of thousands of steps, and the continuing task gets short paths,
-      as the paper's hundreds of paths per episode suggest.
+      under 1 % of them and SAC with the sparse reward stayed under 10 % success (measured:
+      stable-baselines3 for 20k steps, sac_adg.py for 60k); within 1 rad random actions reach
+      ~15 % of the goals, which lets the sparse reward be learned in a few tens of thousands of
+      steps, and the continuing task gets short paths, as the paper's hundreds of paths per
+      episode suggest.
     * ``render_mode=None``: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     State for teaching and tests: ``env.q`` and ``env.q_goal`` (NumPy arrays, settable; setting
@@ -145,31 +146,30 @@ class ArmEnv(gym.Env):
                  obstacles=None, max_goal_distance=1.0, render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 1:
-            raise ValueError(f"n_links must be an integer >= 1, got {n_links!r}")
-        if not (isinstance(beta, (int, float, np.number)) and math.isfinite(beta) and beta > 0):
-            raise ValueError(f"beta must be a finite number > 0, got {beta!r}")
-        if not (isinstance(noise_std, (int, float, np.number)) and math.isfinite(noise_std)
-                and noise_std >= 0):
-            raise ValueError(f"noise_std must be a finite number >= 0, got {noise_std!r}")
-        if not (isinstance(collision_penalty, (int, float, np.number))
-                and math.isfinite(collision_penalty) and collision_penalty >= 0):
-            raise ValueError("collision_penalty is the magnitude of the collision reward "
-                             f"(reward = -collision_penalty) and must be >= 0, got "
-                             f"{collision_penalty!r}")
+        _require(_is_int(n_links) and n_links >= 1, "n_links must be an integer >= 1", n_links)
+        _require(_is_real(beta) and beta > 0, "beta must be a finite number > 0", beta)
+        _require(_is_real(noise_std) and noise_std >= 0,
+                 "noise_std must be a finite number >= 0", noise_std)
+        _require(_is_real(collision_penalty) and collision_penalty >= 0,
+                 "collision_penalty is the magnitude of the collision reward (reward = "
+                 "-collision_penalty) and must be a finite number >= 0", collision_penalty)
         if max_episode_steps is None:
             max_episode_steps = DEFAULT_MAX_STEPS[mode]
-        if (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
-                or max_episode_steps < 1):
-            raise ValueError(f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}")
+        _require(_is_int(max_episode_steps) and max_episode_steps >= 1,
+                 "max_episode_steps must be an integer >= 1", max_episode_steps)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         n_links = int(n_links)
         if link_lengths is None:
             link_lengths = [2.0 / n_links] * n_links
-        link_lengths = [float(x) for x in link_lengths]
-        if len(link_lengths) != n_links or not all(math.isfinite(x) and x > 0 for x in link_lengths):
-            raise ValueError(f"link_lengths must be {n_links} positive numbers, got {link_lengths!r}")
+        _require(np.ndim(link_lengths) == 1 and len(link_lengths) == n_links
+                 and all(_is_real(x) and x > 0 for x in link_lengths),
+                 f"link_lengths must be {n_links} positive numbers", link_lengths)
+        min_goal_distance = MIN_GOAL_DISTANCE_IN_BETAS * beta
+        _require(max_goal_distance is None
+                 or (_is_real(max_goal_distance) and max_goal_distance > min_goal_distance),
+                 f"max_goal_distance must be None or > 4 * beta = {min_goal_distance:g} (goals "
+                 "start at least 4 * beta away)", max_goal_distance)
         if obstacles is None:
             obstacles = DEFAULT_OBSTACLES if n_links > 1 else ()
         self.obstacles = tuple(_check_obstacle(o) for o in obstacles)
@@ -180,16 +180,10 @@ class ArmEnv(gym.Env):
         self.noise_std = float(noise_std)
         self.collision_penalty = float(collision_penalty)
         self.max_episode_steps = int(max_episode_steps)
-        self.link_lengths = tuple(link_lengths)
+        self.link_lengths = tuple(float(x) for x in link_lengths)
         self.render_mode = render_mode
-        self.min_goal_distance = MIN_GOAL_DISTANCE_IN_BETAS * self.beta
-        if max_goal_distance is None:
-            max_goal_distance = math.inf
-        if not (isinstance(max_goal_distance, (int, float, np.number))
-                and max_goal_distance > self.min_goal_distance):
-            raise ValueError(f"max_goal_distance must be None or > 4 * beta = {self.min_goal_distance:g} "
-                             f"(goals start at least 4 * beta away), got {max_goal_distance!r}")
-        self.max_goal_distance = float(max_goal_distance)
+        self.min_goal_distance = float(min_goal_distance)
+        self.max_goal_distance = math.inf if max_goal_distance is None else float(max_goal_distance)
 
         self.action_space = spaces.Box(-1.0, 1.0, (n_links,), np.float32)
         high = np.concatenate([np.ones(2 * n_links), np.full(n_links, 2.0)]).astype(np.float32)
@@ -202,7 +196,8 @@ class ArmEnv(gym.Env):
                 shape = pymunk.Circle(self.space.static_body, o[3], (o[1], o[2]))
             else:
                 _, x0, y0, x1, y1 = o
-                shape = pymunk.Poly(self.space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+                corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+                shape = pymunk.Poly(self.space.static_body, corners)
             self.space.add(shape)
         link_filter = pymunk.ShapeFilter(group=1)  # same group: links never report each other
         self._bodies, self._links = [], []
@@ -394,12 +389,25 @@ class ArmEnv(gym.Env):
             img[(self._px - x) ** 2 + (self._py - y) ** 2 <= (1.6 * width) ** 2] = joint
 
 
+def _is_int(x):
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+
+def _is_real(x):
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) \
+        and math.isfinite(x)
+
+
+def _require(ok, message, value):
+    if not ok:
+        raise ValueError(f"{message}, got {value!r}")
+
+
 def _check_obstacle(o):
-    kind = o[0] if len(o) else None
     try:
-        values = [float(v) for v in o[1:]]
-    except (TypeError, ValueError):
-        values = []
+        kind, values = o[0], [float(v) for v in o[1:]]
+    except (TypeError, ValueError, IndexError, KeyError):
+        kind, values = None, []
     if kind == "circle" and len(values) == 3 and values[2] > 0:
         return ("circle", *values)
     if kind == "box" and len(values) == 4 and values[0] < values[2] and values[1] < values[3]:

@@ -61,12 +61,15 @@ def main():
         peer_id = "Pendulum-v1"
 
     # The peer runs without gymnasium.make's checker/order wrappers, like ArmEnv() used directly.
+    n, k = args.steps, args.repeats
     rows = [
-        measure("ArmEnv episodic (2 links, default)", lambda: arm_env.ArmEnv(), args.steps, args.repeats),
-        measure("ArmEnv continuing (2 links, default)", lambda: arm_env.ArmEnv(mode="continuing"),
-                args.steps, args.repeats),
-        measure("ArmEnv episodic (3 links)", lambda: arm_env.ArmEnv(n_links=3), args.steps, args.repeats),
-        measure(f"gymnasium {peer_id}", lambda: gym.make(peer_id).unwrapped, args.steps, args.repeats),
+        measure("ArmEnv episodic (2 links, default)", lambda: arm_env.ArmEnv(), n, k),
+        measure("ArmEnv continuing (2 links, default)",
+                lambda: arm_env.ArmEnv(mode="continuing"), n, k),
+        measure("ArmEnv episodic (3 links)", lambda: arm_env.ArmEnv(n_links=3), n, k),
+        measure("PlanarArm-v0 via gymnasium.make (checker wrappers)",
+                lambda: gym.make("PlanarArm-v0"), n, k),
+        measure(f"gymnasium {peer_id}", lambda: gym.make(peer_id).unwrapped, n, k),
     ]
     peer_best = rows[-1][1]
     print(f"\n{args.steps} random-action steps per run, best and median of {args.repeats} runs, "

@@ -273,9 +273,11 @@ def test_render_rgb_array_shows_arm_goal_and_obstacles():
     (dict(beta=0.0), "beta"), (dict(beta=-0.1), "beta"), (dict(beta=float("nan")), "beta"),
     (dict(noise_std=-0.01), "noise_std"), (dict(n_links=0), "n_links"),
     (dict(n_links=1.5), "n_links"), (dict(mode="forever"), "mode"),
-    (dict(collision_penalty=-1.0), "collision_penalty"), (dict(max_episode_steps=0), "max_episode_steps"),
-    (dict(render_mode="human"), "render_mode"), (dict(max_goal_distance=0.5), "max_goal_distance"), (dict(link_lengths=[1.0]), "link_lengths"),
-    (dict(obstacles=[("triangle", 0, 0, 1)]), "obstacle"), (dict(obstacles=[("circle", 0, 0, -1)]), "obstacle"),
+    (dict(collision_penalty=-1.0), "collision_penalty"),
+    (dict(max_episode_steps=0), "max_episode_steps"), (dict(render_mode="human"), "render_mode"),
+    (dict(max_goal_distance=0.5), "max_goal_distance"), (dict(link_lengths=[1.0]), "link_lengths"),
+    (dict(obstacles=[("triangle", 0, 0, 1)]), "obstacle"),
+    (dict(obstacles=[("circle", 0, 0, -1)]), "obstacle"), (dict(obstacles=[3]), "obstacle"),
 ])
 def test_bad_arguments_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
