@@ -29,7 +29,7 @@ from tqdm import tqdm
 ROOT = Path(__file__).resolve().parents[1]
 # Per-run budgets are picked so a whole grid takes about 2.5 hours on 2 cores (see the README).
 GRIDS = {
-    "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_000_000,
+    "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"]),
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
@@ -111,8 +111,10 @@ def main():
         while todo or running:
             while todo and len(running) < args.jobs:
                 run_dir, cmd = todo.pop(0)
-                run_dir.mkdir(parents=True, exist_ok=True)
                 resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
+                if not resume and run_dir.exists():  # cut off before its first checkpoint: start over
+                    shutil.rmtree(run_dir)
+                run_dir.mkdir(parents=True, exist_ok=True)
                 log = open(run_dir / "stdout.log", "a")
                 running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume, stdout=log, stderr=subprocess.STDOUT,
                                                      env=env, cwd=ROOT), log)
