@@ -50,7 +50,7 @@ class Args:
     gamma: str = arg("adaptive", "'adaptive' (Eq. 12), 'increasing' (Eq. 23) or a fixed float in (0, 1)")
     seed: int = arg(1, "seed of torch, numpy and the env")
     env_id: str = arg("PlanarArm-v0", "gymnasium id with a Box action space")
-    total_steps: int = arg(120_000, "env steps (= gradient steps after learning starts)")
+    total_steps: int = arg(60_000, "env steps (= gradient steps after learning starts)")
     learning_starts: int = arg(2_000, "uniform-random steps that fill the buffer before updates")
     buffer_size: int = arg(100_000, "replay capacity (transitions)")
     batch_size: int = arg(128, "transitions per gradient step")
