@@ -10,11 +10,12 @@ Runs go to `runs/grid/<task>/<env>__<mode>__s<seed>/`. A run with `final.json` i
 skipped; a run with a checkpoint is resumed (`--resume`), so stopping and restarting the grid loses
 at most the few minutes since each run's last checkpoint. Each run uses one torch thread; `--jobs`
 runs at a time (default: the core count). After every run, and when the grid stops, the small logs
-(`episodes.csv`, `updates.csv`, `args.json`, `final.json`) are copied to `figures/data/<task>/`,
+(`episodes.csv.gz`, `updates.csv.gz`, `args.json`, `final.json`) are copied to `figures/data/<task>/`,
 where `make_figures.py` reads them; checkpoints stay under `runs/`.
 """
 
 import argparse
+import gzip
 import os
 import shlex
 import shutil
@@ -36,7 +37,8 @@ GRIDS = {
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
 }
-SMALL_FILES = ("episodes.csv", "updates.csv", "args.json", "final.json")
+SMALL_FILES = ("args.json", "final.json")
+LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
 
 
 def mode_name(gamma):
@@ -76,10 +78,14 @@ def steps_done(run_dir):
 
 def collect(run_dir, task):
     target = ROOT / "figures" / "data" / task / run_dir.name
+    target.mkdir(parents=True, exist_ok=True)
     for name in SMALL_FILES:
         if (run_dir / name).exists():
-            target.mkdir(parents=True, exist_ok=True)
             shutil.copy2(run_dir / name, target / name)
+    for name in LOGS:
+        if (run_dir / name).exists():
+            with open(run_dir / name, "rb") as src, gzip.GzipFile(target / (name + ".gz"), "wb", mtime=0) as dst:
+                shutil.copyfileobj(src, dst)
 
 
 def main():
@@ -90,6 +96,8 @@ def main():
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
     parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid")
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
+    parser.add_argument("--collect", action="store_true",
+                        help="copy the logs of every run so far (finished or not) to figures/data/TASK, run nothing")
     args = parser.parse_args()
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
@@ -98,6 +106,11 @@ def main():
         for run_dir, cmd in runs:
             resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
             print(shlex.join(cmd + resume))
+        return
+    if args.collect:
+        for run_dir, _ in runs:
+            if run_dir.exists():
+                collect(run_dir, args.task)
         return
     budget = int(runs[0][1][runs[0][1].index("--total-steps") + 1])
     todo = [(d, c) for d, c in runs if not (d / "final.json").exists()]

@@ -2,7 +2,7 @@
 
     python figures/make_figures.py [--data figures/data] [--out figures]
 
-Reads `DATA/<task>/<run>/{episodes,updates}.csv` for the three tasks (folders `tetris`,
+Reads `DATA/<task>/<run>/{episodes,updates}.csv[.gz]` for the three tasks (folders `tetris`,
 `arm_episodic`, `arm_continuing`; a run folder is named like the agents' run folders,
 `[<env>__]<mode>__s<seed>` with mode `adaptive`, `increasing` or `fixed<gamma>`) and writes:
 
@@ -16,6 +16,7 @@ A task with no runs is skipped with a note.
 
 import argparse
 import csv
+import gzip
 import json
 import re
 from pathlib import Path
@@ -127,7 +128,8 @@ def trailing_mean(y, window):
 
 # ---- reading runs -------------------------------------------------------------------------------
 def read_csv(path):
-    with open(path) as f:
+    """Columns of a CSV (or .csv.gz) as float arrays; empty cells are NaN."""
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
         rows = list(csv.DictReader(f))
     if not rows:
         return {}
@@ -139,8 +141,10 @@ def load_task(folder):
     runs = {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         m = RUN_NAME.match(run.name)
-        if m and (run / "episodes.csv").exists() and (run / "updates.csv").exists():
-            episodes, updates = read_csv(run / "episodes.csv"), read_csv(run / "updates.csv")
+        logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
+                for name in ("episodes.csv", "updates.csv")]
+        if m and all(logs):
+            episodes, updates = read_csv(logs[0]), read_csv(logs[1])
             if episodes and updates:
                 runs.setdefault(m["mode"], {})[int(m["seed"])] = (episodes, updates)
     return runs
