@@ -236,7 +236,12 @@ def per_seed(values):
     return ", ".join(f"{v:.4g}" for v in values)
 
 
-def table(task, runs, finals):
+def finished_seeds(folder, setting):
+    return sum(1 for run in folder.glob(f"*{setting}__s*") if (run / "final.json").exists()
+               and RUN_NAME.match(run.name)["mode"] == setting)
+
+
+def table(task, runs, finals, folder):
     lines = [f"### {TASKS[task][3]}", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
@@ -263,7 +268,9 @@ def table(task, runs, finals):
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
-        lines.append(f"| {label(setting)} ({len(seeds)} seeds) | {ours} | {theirs} |")
+        done = finished_seeds(folder, setting)
+        note = "" if done == len(seeds) else f", {len(seeds) - done} unfinished"
+        lines.append(f"| {label(setting)} ({len(seeds)} seeds{note}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
 
@@ -284,7 +291,7 @@ def main(argv=None):
             continue
         curve_figure(task, runs, args.out)
         finals = gamma_figure(task, runs, args.out)
-        tables.append(table(task, runs, finals))
+        tables.append(table(task, runs, finals, args.data / task))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
             print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     (args.out / "tables.md").write_text("\n".join(tables))

@@ -46,6 +46,8 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
             g1 = g2 = fixed
         ups.append([100 * u, u, g1, g2, 1.0, 0.5, 0.1, "" if mode != "adaptive" else 0.2, 1000])
     write_csv(run / "updates.csv", UPDATE_COLUMNS, ups)
+    if seed == 1:
+        (run / "final.json").write_text("{}")
 
 
 def test_make_figures_writes_every_file(tmp_path):
@@ -65,7 +67,8 @@ def test_make_figures_writes_every_file(tmp_path):
     tables = (out / "tables.md").read_text()
     for heading in ("Table 2", "Table 3", "Table 4"):
         assert heading in tables
-    assert "| adaptive (2 seeds) |" in tables and "0.7214" in tables and "| γ = 0.85 (2 seeds) |" in tables
+    assert "| adaptive (2 seeds, 1 unfinished) |" in tables and "0.7214" in tables
+    assert "| γ = 0.85 (2 seeds, 1 unfinished) |" in tables
 
 
 def test_bootstrap_ci_covers_the_mean_and_shrinks_with_more_seeds():
