@@ -116,6 +116,7 @@ def main():
     todo = [(d, c) for d, c in runs if not (d / "final.json").exists()]
     print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
           f"{budget:,} steps each, {args.jobs} at a time")
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed = {}, []
     bar = tqdm(total=budget * len(runs), unit="step", unit_scale=True, smoothing=0.05)
