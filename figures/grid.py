@@ -119,8 +119,8 @@ def main():
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed = {}, []
-    bar = tqdm(total=budget * len(runs), unit="step", unit_scale=True, smoothing=0.05)
-    bar.update(sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs))
+    already = sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
+    bar = tqdm(total=budget * len(runs), initial=already, unit="step", unit_scale=True, smoothing=0.05)
     try:
         while todo or running:
             while todo and len(running) < args.jobs:
