@@ -67,7 +67,7 @@ class Args:
     n_links: int = arg(None, "arm env: number of links (default: the env's)", int)
     beta: float = arg(None, "arm env: joint step per unit action, rad", float)
     noise_std: float = arg(None, "arm env: std of the transition noise, rad", float)
-    collision_penalty: float = arg(None, "arm env: reward on collision", float)
+    collision_penalty: float = arg(None, "arm env: size of the collision penalty (reward = -penalty, >= 0)", float)
     max_episode_steps: int = arg(None, "arm env: time limit (truncation)", int)
     runs_root: str = arg("runs", "folder holding run folders")
     run_dir: str = arg(None, "run folder (default RUNS_ROOT/<env>__<mode>__s<seed>)", str)
