@@ -102,6 +102,8 @@ def make_parser():
             kind = parse_gamma if f.name == "gamma" else (f.metadata["type"] or f.type)
             p.add_argument(flag, type=kind, default=f.default,
                            help=f.metadata["help"] + (f" (default {f.default})" if f.default is not None else ""))
+    # bad input is one line and exit status 2, not argparse's usage block
+    p.error = lambda message: p.exit(2, f"{p.prog}: error: {message} (see --help)\n")
     return p
 
 

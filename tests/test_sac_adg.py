@@ -147,13 +147,13 @@ def test_bad_gamma_is_one_argparse_error(bad, capsys):
         sac_adg.main(["--gamma", bad])
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len([ln for ln in err if "error:" in ln]) == 1 and "--gamma" in err[-1] and bad in err[-1]
+    assert len(err) == 1 and "error:" in err[0] and "--gamma" in err[0] and bad in err[0]
 
 
 def test_bad_gamma_from_the_shell():
     p = run("--gamma", "1.5", "--seed", "1")
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert [ln for ln in p.stderr.splitlines() if "error:" in ln] == [p.stderr.strip().splitlines()[-1]]
+    assert len(p.stderr.strip().splitlines()) == 1 and "error:" in p.stderr
 
 
 @pytest.mark.parametrize("flags", [["--n-links", "0"], ["--beta", "-0.1"], ["--noise-std", "-1"],
