@@ -112,15 +112,17 @@ def main():
             if run_dir.exists():
                 collect(run_dir, args.task)
         return
-    budget = int(runs[0][1][runs[0][1].index("--total-steps") + 1])
+    budget = args.total_steps or GRIDS[args.task]["total_steps"]
     todo = [(d, c) for d, c in runs if not (d / "final.json").exists()]
     print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
           f"{budget:,} steps each, {args.jobs} at a time")
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed = {}, []
-    already = sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
-    bar = tqdm(total=budget * len(runs), initial=already, unit="step", unit_scale=True, smoothing=0.05)
+    def progress():
+        return sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
+
+    bar = tqdm(total=budget * len(runs), initial=progress(), unit="step", unit_scale=True, smoothing=0.05)
     try:
         while todo or running:
             while todo and len(running) < args.jobs:
@@ -140,8 +142,7 @@ def main():
                     collect(run_dir, args.task)
                     if proc.returncode != 0:
                         failed.append(run_dir)
-            done = sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
-            bar.update(done - bar.n)
+            bar.update(progress() - bar.n)
             bar.set_postfix(running=len(running), failed=len(failed))
     except KeyboardInterrupt:
         print("\nstopping: the runs save a checkpoint; run the same command again to resume")

@@ -137,8 +137,9 @@ def read_csv(path):
 
 
 def load_task(folder):
-    """{setting: {seed: (episodes, updates)}} for every run folder under `folder`."""
-    runs = {}
+    """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}) for every run
+    folder under `folder`."""
+    runs, unfinished = {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         m = RUN_NAME.match(run.name)
         logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
@@ -147,7 +148,8 @@ def load_task(folder):
             episodes, updates = read_csv(logs[0]), read_csv(logs[1])
             if episodes and updates:
                 runs.setdefault(m["mode"], {})[int(m["seed"])] = (episodes, updates)
-    return runs
+                unfinished[m["mode"]] = unfinished.get(m["mode"], 0) + (not (run / "final.json").exists())
+    return runs, unfinished
 
 
 def setting_order(setting):
@@ -236,12 +238,7 @@ def per_seed(values):
     return ", ".join(f"{v:.4g}" for v in values)
 
 
-def finished_seeds(folder, setting):
-    return sum(1 for run in folder.glob(f"*{setting}__s*") if (run / "final.json").exists()
-               and RUN_NAME.match(run.name)["mode"] == setting)
-
-
-def table(task, runs, finals, folder):
+def table(task, runs, finals, unfinished):
     lines = [f"### {TASKS[task][3]}", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
@@ -268,8 +265,7 @@ def table(task, runs, finals, folder):
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
-        done = finished_seeds(folder, setting)
-        note = "" if done == len(seeds) else f", {len(seeds) - done} unfinished"
+        note = f", {unfinished[setting]} unfinished" if unfinished[setting] else ""
         lines.append(f"| {label(setting)} ({len(seeds)} seeds{note}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
@@ -285,13 +281,13 @@ def main(argv=None):
     tables = ["# Tables 2-4: ours beside the paper's", "",
               "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
     for task in TASKS:
-        runs = load_task(args.data / task)
+        runs, unfinished = load_task(args.data / task)
         if not runs:
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
         curve_figure(task, runs, args.out)
         finals = gamma_figure(task, runs, args.out)
-        tables.append(table(task, runs, finals, args.data / task))
+        tables.append(table(task, runs, finals, unfinished))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
             print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     (args.out / "tables.md").write_text("\n".join(tables))
