@@ -189,12 +189,12 @@ def curve_figure(task, runs, out):
         stack = np.stack([trailing_mean(c[:length], window) for c in curves])
         x = np.unique(np.linspace(0, length - 1, min(length, 400)).astype(int))
         mean = stack[:, x].mean(axis=0)
-        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({len(curves)} seeds)")
+        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
         if len(curves) > 1:
             low, high = bootstrap_ci(stack[:, x])
             ax.fill_between(x + 1, low, high, color=color(setting), alpha=0.2, lw=0)
     fig_name, ylabel, _, _ = TASKS[task]
-    ax.set(xlabel="training episodes", ylabel=ylabel, title=f"{task}: mean over seeds, 95% bootstrap band")
+    ax.set(xlabel="training episodes", ylabel=ylabel, title=f"Figure {fig_name[3:5].lstrip('0')} ({TASKS[task][3].split('(')[1]}: mean over seeds, 95% band")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / fig_name, dpi=120)
@@ -211,14 +211,16 @@ def gamma_figure(task, runs, out):
             ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
             if setting == "adaptive":
                 ax.plot(step, g2, color=c, lw=0.5, alpha=0.5, ls="--")
+        finals[setting] = {seed: float(up["gamma1"][-1]) for seed, (_, up) in sorted(runs[setting].items())}
+        name = label(setting)
+        if setting == "adaptive":
+            name += " γ1, final per seed: " + ", ".join(f"{g:.3f}" for g in finals[setting].values())
         length = min(len(s[0]) for s in series)
-        ax.plot(series[0][0][:length], np.mean([s[1][:length] for s in series], axis=0), color=c, lw=2,
-                label=label(setting) + (" γ1" if setting == "adaptive" else ""))
+        ax.plot(series[0][0][:length], np.mean([s[1][:length] for s in series], axis=0), color=c, lw=2, label=name)
         if setting == "adaptive":
             ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
                     ls="--", label="adaptive γ2")
-        finals[setting] = {seed: float(up["gamma1"][-1]) for seed, (_, up) in runs[setting].items()}
-    ax.set(xlabel="training steps", ylabel="γ", title=f"{task}: discount factors (thin: seeds, bold: mean)")
+    ax.set(xlabel="training steps", ylabel="γ", title=f"Figure {TASKS[task][2][3:5].lstrip('0')} ({TASKS[task][3].split('(')[1]}: γ (thin: seeds, bold: mean)")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / TASKS[task][2], dpi=120)
@@ -245,8 +247,8 @@ def table(task, runs, finals, unfinished):
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
                   "| setting | success ratio | per seed | final γ1 | paper: success | paper: γ1 |", "|---|---|---|---|---|---|"]
     else:
-        what = "lines in a game" if task == "tetris" else "paths in an episode"
-        lines += [f"Maximum: the most {what} in any episode of training. Average: mean over each run's last "
+        what = "lines cleared in one game" if task == "tetris" else "paths completed in one episode"
+        lines += [f"Maximum: the most {what}, over all of training. Average: mean over each run's last "
                   f"{LAST_FRACTION:.0%} of episodes. Mean [95% bootstrap CI over seeds], then each seed.", "",
                   "| setting | maximum | average | per seed (max / avg) | final γ1 | paper: max | paper: avg | paper: γ1 |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -266,7 +268,7 @@ def table(task, runs, finals, unfinished):
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
         note = f", {unfinished[setting]} unfinished" if unfinished[setting] else ""
-        lines.append(f"| {label(setting)} ({len(seeds)} seeds{note}) | {ours} | {theirs} |")
+        lines.append(f"| {label(setting)} ({len(seeds)} seed{'s' if len(seeds) > 1 else ''}{note}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
 
