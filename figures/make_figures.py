@@ -161,12 +161,13 @@ def label(setting):
 
 
 def color(setting):
-    """One colour per setting in every figure: adaptive red, increasing purple, fixed γ blue→green."""
+    """One colour per setting in every figure: adaptive red, increasing black, fixed γ by horizon."""
     if setting == "adaptive":
         return "tab:red"
     if setting == "increasing":
-        return "tab:purple"
-    return plt.cm.viridis((0.99 - float(setting[5:])) / 0.55)
+        return "black"
+    horizon = -np.log(1 - float(setting[5:]))  # spaces 0.9, 0.98 and 0.99 apart, as they behave
+    return plt.cm.viridis(0.92 * (np.log(1 / 0.01) - horizon) / (np.log(1 / 0.01) - np.log(2)))
 
 
 def measure(task, episodes):
