@@ -34,7 +34,7 @@ GRIDS = {
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"]),
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
-    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=40_000,
+    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
 }
 SMALL_FILES = ("args.json", "final.json")
