@@ -166,8 +166,18 @@ def color(setting):
         return "tab:red"
     if setting == "increasing":
         return "black"
-    horizon = -np.log(1 - float(setting[5:]))  # spaces 0.9, 0.98 and 0.99 apart, as they behave
-    return plt.cm.viridis(0.92 * (np.log(1 / 0.01) - horizon) / (np.log(1 / 0.01) - np.log(2)))
+    # by horizon -log(1 - γ), which spaces 0.9, 0.98 and 0.99 apart, as they behave: 0.99 dark, 0.5 light
+    horizon, shortest, longest = -np.log(1 - float(setting[5:])), -np.log(1 - 0.5), -np.log(1 - 0.99)
+    return plt.cm.viridis(0.92 * (longest - horizon) / (longest - shortest))
+
+
+def seed_count(n):
+    return f"{n} seed{'s' if n > 1 else ''}"
+
+
+def figure_title(file_name, task, what):
+    """'Figure 8 (Tetris): what', the number from the file name, the task from its table's title."""
+    return f"Figure {int(file_name[3:5])} ({TASKS[task][3].split(' (')[1].rstrip(')')}): {what}"
 
 
 def measure(task, episodes):
@@ -190,12 +200,12 @@ def curve_figure(task, runs, out):
         stack = np.stack([trailing_mean(c[:length], window) for c in curves])
         x = np.unique(np.linspace(0, length - 1, min(length, 400)).astype(int))
         mean = stack[:, x].mean(axis=0)
-        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
+        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({seed_count(len(curves))})")
         if len(curves) > 1:
             low, high = bootstrap_ci(stack[:, x])
             ax.fill_between(x + 1, low, high, color=color(setting), alpha=0.2, lw=0)
     fig_name, ylabel, _, _ = TASKS[task]
-    ax.set(xlabel="training episodes", ylabel=ylabel, title=f"Figure {fig_name[3:5].lstrip('0')} ({TASKS[task][3].split('(')[1]}: mean over seeds, 95% band")
+    ax.set(xlabel="training episodes", ylabel=ylabel, title=figure_title(fig_name, task, "mean over seeds, 95% band"))
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / fig_name, dpi=120)
@@ -221,7 +231,7 @@ def gamma_figure(task, runs, out):
         if setting == "adaptive":
             ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
                     ls="--", label="adaptive γ2")
-    ax.set(xlabel="training steps", ylabel="γ", title=f"Figure {TASKS[task][2][3:5].lstrip('0')} ({TASKS[task][3].split('(')[1]}: γ (thin: seeds, bold: mean)")
+    ax.set(xlabel="training steps", ylabel="γ", title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / TASKS[task][2], dpi=120)
@@ -269,7 +279,7 @@ def table(task, runs, finals, unfinished):
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
         note = f", {unfinished[setting]} unfinished" if unfinished[setting] else ""
-        lines.append(f"| {label(setting)} ({len(seeds)} seed{'s' if len(seeds) > 1 else ''}{note}) | {ours} | {theirs} |")
+        lines.append(f"| {label(setting)} ({seed_count(len(seeds))}{note}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
 
