@@ -381,11 +381,11 @@ def train(args, parser):
                 elif adaptive and k == 2:
                     s["gamma1"], s["gamma2"] = adapt_discounts(s["gamma1"], s["gamma2"], *adv_means, sigma, args.c)
                 gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:k])
-            q_target = soft_q_target(b_rew, b_term, v_next, gammas)         # Eq. 20
-            v_target = (q_pi - args.alpha * logp_pi).detach()                    # Eq. 19, a ~ pi
+            q_target = soft_q_target(b_rew, b_term, v_next, gammas)           # Eq. 20
+            v_target = (q_pi - args.alpha * logp_pi).detach()                 # Eq. 19, a ~ pi
             q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))
             v_loss = 0.5 * (v - v_target).pow(2).mean(1)
-            policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()                # Eq. 21, Q_theta1 only
+            policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()             # Eq. 21, Q_theta1 only
             loss = q_loss.sum() + v_loss.sum() + policy_loss
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
