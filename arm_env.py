@@ -4,10 +4,10 @@ The off-policy test bed of the paper: SAC moves a planar robot arm from a random
 configuration to a random collision-free goal configuration, under the paper's two uncertainties
 (Gaussian noise on the joint transition and a random goal reward in {1, 2, 3}). pymunk does all the
 geometry: the links are kinematic bodies with segment shapes, the obstacles are static shapes, and
-a configuration collides when pymunk's ``Space.shape_query`` finds an obstacle touching a link.
+a configuration collides when pymunk's `Space.shape_query` finds an obstacle touching a link.
 
-Importing this module registers ``PlanarArm-v0`` (episodic) and ``PlanarArmContinuing-v0``
-(continuing). ``python arm_env.py --frame figures/arm_frame.png`` writes a rendered frame.
+Importing this module registers `PlanarArm-v0` (episodic) and `PlanarArmContinuing-v0`
+(continuing). `python arm_env.py --frame figures/arm_frame.png` writes a rendered frame.
 """
 
 import math
@@ -39,40 +39,41 @@ class ArmEnv(gym.Env):
     """Planar n-link arm that must reach goal configurations without hitting obstacles.
 
     ## Description
-    A planar arm with ``n_links`` rigid links (base fixed at the origin, total reach 2.0) moves in
-    joint space. Each step the joints change by ``beta * action`` plus Gaussian noise (the paper's
+    A planar arm with `n_links` rigid links (base fixed at the origin, total reach 2.0) moves in
+    joint space. Each step the joints change by `beta * action` plus Gaussian noise (the paper's
     first uncertainty). Reaching the goal configuration pays a reward drawn uniformly from
     {1, 2, 3} (the paper's second uncertainty); touching an obstacle is penalised and ends the
     episode. Collisions are pymunk's answer for the configuration q_{t+1}: each link is a kinematic
-    body with a ``pymunk.Segment`` shape placed from q, the space is reindexed for that body and
-    ``Space.shape_query`` is asked whether the link touches a static obstacle. Links never collide
+    body with a `pymunk.Segment` shape placed from q, the space is reindexed for that body and
+    `Space.shape_query` is asked whether the link touches a static obstacle. Links never collide
     with each other (one shape-filter group): self-collision is not modelled. The check is made at
     q_{t+1} only, as in the paper's MDP; steps are small next to the obstacles (<= ~0.2 rad) so a
     link cannot jump over one.
 
     Two modes, one class (the paper's two settings):
-    * ``mode="episodic"``: the episode terminates when the goal is reached.
-    * ``mode="continuing"``: on arrival a new goal is drawn and the arm keeps going until it
-      collides; ``info["paths"]`` counts the goals reached so far (the paper's Table 4 measure).
+    * `mode="episodic"`: the episode terminates when the goal is reached.
+    * `mode="continuing"`: on arrival a new goal is drawn and the arm keeps going until it
+      collides; `info["paths"]` counts the goals reached so far (the paper's Table 4 measure).
 
     ## Action Space
-    ``Box(-1, 1, (n_links,), float32)``: the change of each joint in units of ``beta``. Actions
-    outside [-1, 1] are clipped. Transition (paper, section 5.2), then clipped to the joint limits
-    [-pi, pi] (no wrap-around):
+    `Box(-1, 1, (n_links,), float32)`: the change of each joint in units of `beta`. Actions
+    outside [-1, 1] are clipped; NaN or infinite entries, or an array that does not hold
+    `n_links` numbers, raise `ValueError`. Transition (paper, section 5.2), then clipped to the
+    joint limits [-pi, pi] (no wrap-around):
 
         q_{t+1} = q_t + beta * a_t + eps_t,    eps_t ~ N(0, noise_std^2 I)
 
     ## Observation Space
-    ``Box(float32)`` of shape ``(3 * n_links,)``: ``[cos q, sin q, (q_goal - q) / pi]``.
+    `Box(float32)` of shape `(3 * n_links,)`: `[cos q, sin q, (q_goal - q) / pi]`.
     cos/sin lie in [-1, 1]; the goal offset lies in [-2, 2] (about [-1, 1] for most goals) since
     both q and q_goal are in [-pi, pi]. cos/sin give the arm's pose (where the links are, hence
     where the obstacles are) and the offset tells the policy which way and how far to move.
 
     ## Rewards
-    * Goal reached, ``||q_{t+1} - q_goal||_2 <= beta`` (Euclidean norm in joint space, radians;
-      the paper's ``|q_{t+1} - q_goal| <= beta``): a reward drawn uniformly from {1, 2, 3}, also
-      in ``info["goal_reward"]``.
-    * Collision: ``-collision_penalty`` (default -1.0), and the episode terminates. A collision
+    * Goal reached, `||q_{t+1} - q_goal||_2 <= beta` (Euclidean norm in joint space, radians;
+      the paper's `|q_{t+1} - q_goal| <= beta`): a reward drawn uniformly from {1, 2, 3}, also
+      in `info["goal_reward"]`.
+    * Collision: `-collision_penalty` (default -1.0), and the episode terminates. A collision
       takes precedence over reaching the goal in the same step.
     * Otherwise 0: a sparse task, as in the paper (no shaping).
 
@@ -82,64 +83,68 @@ class ArmEnv(gym.Env):
     distance from the current q lies in [4 * beta, max_goal_distance]: never trivially close, never
     the whole joint range away. Continuing mode draws each new goal the same way from the arrival
     pose.
-    All randomness (start, goals, noise, goal reward) comes from ``self.np_random``; the same seed
+    All randomness (start, goals, noise, goal reward) comes from `self.np_random`; the same seed
     gives the same trajectory for the same actions.
 
     ## Episode End
     * Termination: a collision (both modes), or reaching the goal (episodic mode only).
-    * Truncation: after ``max_episode_steps`` steps without termination, ``truncated=True`` and
-      ``terminated=False`` so learners bootstrap. The env truncates itself (no gymnasium
-      TimeLimit wrapper is registered), so ``ArmEnv(...)`` and ``gymnasium.make(...)`` agree.
-
-    ``info`` of every step: ``goal_reached`` (bool, this step), ``collision`` (bool), ``paths``
-    (int, goals reached so far this episode; 0 or 1 in episodic mode) and, when the goal was
-    reached, ``goal_reward`` (int in {1, 2, 3}). ``reset`` returns ``paths=0`` and both flags False.
+    * Truncation: after `max_episode_steps` steps without termination, `truncated=True` and
+      `terminated=False` so learners bootstrap. `ArmEnv(...)` truncates itself (100 / 5000 steps
+      by default); the registered ids leave it to gymnasium's `TimeLimit` instead
+      (`max_episode_steps=100` / `5000` in their specs, the env's own limit off), so that
+      `gym.make("PlanarArm-v0", max_episode_steps=N)` runs N steps. `TimeLimit` also sets
+      `truncated=True` on a step that terminates at the limit; learners that end the episode on
+      `terminated or truncated` and store `terminated` (as `sac_adg.py` does) are unaffected.
+    * Calling `step()` after `terminated` or `truncated` without `reset()` warns once, as
+      gymnasium's CartPole does, and then steps on as usual.
 
     ## Arguments
-    ``ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
+    `ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
     max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=1.0,
-    render_mode=None)``
+    render_mode=None)`
 
-    * ``mode="episodic"``: "episodic" or "continuing" (see above).
-    * ``n_links=2``: two links make the smallest arm whose joint space has real detours around
-      obstacles, and SAC learns it within a few tens of thousands of steps; 3 also works.
-    * ``beta=0.15`` rad per unit action: a goal is 4-7 straight steps away (plus any detour), and
-      the goal tolerance (= beta, as in the paper: a Euclidean ball of radius 0.15 rad) is small
+    * `mode="episodic"`: "episodic" or "continuing" (see above).
+    * `n_links=2`: two links make the smallest arm whose joint space has real detours around
+      obstacles; 3 also works.
+    * `beta=0.15` rad per unit action: a goal is 4-7 straight steps away (plus any detour) and
+      the goal tolerance (= beta, a Euclidean ball of radius 0.15 rad as in the paper) is small
       next to the joint range, so goals must be approached with care under the noise.
-    * ``noise_std=0.03`` rad (= 0.2 * beta). Departure from the paper: it writes
-      eps ~ N(0, 1), i.e. a standard deviation of 1 rad, which dwarfs beta and makes the motion a
-      random walk no policy can steer. 0.2 * beta keeps the task learnable yet visibly uncertain
-      (in 6 steps the noise alone moves each joint by half a goal tolerance, std 0.07 rad).
-    * ``collision_penalty=1.0``: the collision reward is ``-collision_penalty`` (give the
-      magnitude, >= 0; the paper does not state its value). -1 is half the mean goal reward:
-      enough that collisions are avoided, not so large that early exploration freezes.
-    * ``max_episode_steps=None``: 100 in episodic mode (many times the longest detour to a goal
-      within 1 rad; a lost arm is cut off soon, so SAC sees many start/goal pairs), 5000 in
-      continuing mode (room for hundreds of ~5-10-step paths; the paper counts up to 464).
-    * ``link_lengths=None``: ``n_links`` equal links summing to 2.0, the reach the default
+    * `noise_std=0.03` rad (= 0.2 * beta). Departure from the paper, whose eps ~ N(0, 1) (a
+      standard deviation of 1 rad) dwarfs beta and turns the motion into a random walk.
+    * `collision_penalty=1.0`: the collision reward is `-collision_penalty` (give the magnitude,
+      >= 0; the paper gives no value): half the mean goal reward, so collisions matter without
+      freezing exploration.
+    * `max_episode_steps=None`: the mode's default, 100 episodic (a lost arm is cut off soon, so
+      SAC sees many start/goal pairs) or 5000 continuing (room for hundreds of paths, as the
+      paper counts); `0`: the env never truncates itself (what the registered ids use, with a
+      `TimeLimit` wrapper on top); otherwise an integer >= 1.
+    * `link_lengths=None`: `n_links` equal links summing to 2.0, the reach the default
       obstacles are laid out for.
-    * ``obstacles=None``: the default layout of 2 circles and 1 box, 1.28-1.95 from the base
-      (``DEFAULT_OBSTACLES``): 9 % of joint space collides, a straight-line policy hits an
-      obstacle in ~14 % of the episodes and random actions in ~40 %, yet the free joint space is
-      one connected piece (every goal is reachable). None when ``n_links == 1``: any obstacle
-      within a single link's reach cuts its 1-D joint range in two and leaves goals unreachable.
-      Otherwise a sequence of ``("circle", x, y, r)`` and ``("box", x_min, y_min, x_max, y_max)``;
-      ``()`` for none.
-    * ``max_goal_distance=1.0`` rad (``None``: unbounded, goals anywhere in joint space). The paper
-      only says goals are random. With goals anywhere (mean ~3.5 rad away) random actions reach
-      under 1 % of them and SAC with the sparse reward stayed under 10 % success (measured:
-      stable-baselines3 for 20k steps, sac_adg.py for 60k); within 1 rad random actions reach
-      ~15 % of the goals, which lets the sparse reward be learned in a few tens of thousands of
-      steps, and the continuing task gets short paths, as the paper's hundreds of paths per
-      episode suggest.
-    * ``render_mode=None``: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
+    * `obstacles=None`: the default layout of 2 circles and 1 box, 1.28-1.95 from the base
+      (`DEFAULT_OBSTACLES`), which keeps the free joint space one connected piece (every goal is
+      reachable). None when `n_links == 1`: any obstacle within a single link's reach cuts its
+      1-D joint range in two and leaves goals unreachable. Otherwise a sequence of
+      `("circle", x, y, r)` and `("box", x_min, y_min, x_max, y_max)`; `()` for none.
+    * `max_goal_distance=1.0` rad (`None`: unbounded, goals anywhere in joint space): the paper
+      only says goals are random; nearby goals let the sparse reward be learned and give the
+      continuing task short paths.
+    * `render_mode=None`: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
-    State for teaching and tests: ``env.q`` and ``env.q_goal`` (NumPy arrays, settable; setting
-    ``q`` moves the pymunk links) and ``env.collides(q) -> bool`` asks pymunk about any
-    configuration and leaves the env's state unchanged.
+    ## Info
+    `info` of every step: `goal_reached` (bool, this step), `collision` (bool), `paths` (int,
+    goals reached so far this episode; 0 or 1 in episodic mode) and, when the goal was reached,
+    `goal_reward` (int in {1, 2, 3}). `reset` returns `paths=0` and both flags False.
+
+    ## State
+    For teaching and tests: `env.q` and `env.q_goal` (NumPy arrays, settable; setting `q` moves
+    the pymunk links) and `env.collides(q) -> bool` asks pymunk about any configuration and
+    leaves the env's state unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}
+    # None while the episode runs, then the steps taken after it ended (CartPole's counter). A
+    # class attribute, so envs pickled before it existed (sac_adg.py checkpoints) still step.
+    _steps_beyond_end = None
 
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
@@ -155,8 +160,9 @@ class ArmEnv(gym.Env):
                  "-collision_penalty) and must be a finite number >= 0", collision_penalty)
         if max_episode_steps is None:
             max_episode_steps = DEFAULT_MAX_STEPS[mode]
-        _require(_is_int(max_episode_steps) and max_episode_steps >= 1,
-                 "max_episode_steps must be an integer >= 1", max_episode_steps)
+        _require(_is_int(max_episode_steps) and max_episode_steps >= 0,
+                 "max_episode_steps must be None (the mode's default), 0 (no time limit of the "
+                 "env's own) or an integer >= 1", max_episode_steps)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         n_links = int(n_links)
@@ -308,10 +314,27 @@ class ArmEnv(gym.Env):
         self._steps = 0
         self._paths = 0
         self._collided = False
+        self._steps_beyond_end = None
         return self._get_obs(), {"goal_reached": False, "collision": False, "paths": 0}
 
     def step(self, action):
-        a = np.asarray(action).reshape(self.n_links).tolist()
+        # Checked before any random number is drawn, so a rejected action leaves np_random as
+        # it was. NaN would otherwise pass the clipping below and corrupt q.
+        try:
+            a = np.asarray(action).reshape(self.n_links).tolist()
+            valid = all(map(math.isfinite, a))
+        except (ValueError, TypeError):  # wrong number of entries, or not numbers
+            valid = False
+        if not valid:
+            raise ValueError(f"action must be {self.n_links} finite numbers, got {action!r}")
+        if self._steps_beyond_end is not None:
+            if self._steps_beyond_end == 0:
+                gym.logger.warn(
+                    "You are calling 'step()' even though this environment has already returned "
+                    "terminated = True or truncated = True. You should always call 'reset()' once "
+                    "you receive 'terminated = True' or 'truncated = True' -- any further steps "
+                    "are undefined behavior.")
+            self._steps_beyond_end += 1
         beta, lim = self.beta, JOINT_LIMIT
         if self.noise_std > 0.0:
             eps = (self.noise_std * self.np_random.standard_normal(self.n_links)).tolist()
@@ -341,7 +364,10 @@ class ArmEnv(gym.Env):
                 self._place(q)  # sampling moved the links; put them back at the arm's pose
         else:
             reward, terminated = 0.0, False
-        truncated = not terminated and self._steps >= self.max_episode_steps
+        # max_episode_steps = 0: no limit of the env's own (gymnasium.make's TimeLimit truncates)
+        truncated = not terminated and 0 < self.max_episode_steps <= self._steps
+        if (terminated or truncated) and self._steps_beyond_end is None:
+            self._steps_beyond_end = 0
         return self._get_obs(), reward, terminated, truncated, info
 
     # ---------------------------------------------------------------- rendering (NumPy raster)
@@ -416,9 +442,20 @@ def _check_obstacle(o):
                      f'("box", x_min, y_min, x_max, y_max) with min < max, got {o!r}')
 
 
-for _env_id, _mode in (("PlanarArm-v0", "episodic"), ("PlanarArmContinuing-v0", "continuing")):
-    if _env_id not in gym.registry:  # re-importing (or importlib.reload) must not raise
-        gym.register(id=_env_id, entry_point="arm_env:ArmEnv", kwargs={"mode": _mode})
+def _register():
+    """Register both ids once: re-importing (or importlib.reload) must not raise.
+
+    The time limit lives in the spec, so gymnasium's TimeLimit wrapper applies it and
+    `gym.make(id, max_episode_steps=N)` overrides it; `max_episode_steps=0` switches off the
+    env's own limit, which would otherwise cut every episode at the default first."""
+    for env_id, mode in (("PlanarArm-v0", "episodic"), ("PlanarArmContinuing-v0", "continuing")):
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="arm_env:ArmEnv",
+                         max_episode_steps=DEFAULT_MAX_STEPS[mode],
+                         kwargs={"mode": mode, "max_episode_steps": 0})
+
+
+_register()
 
 
 if __name__ == "__main__":

@@ -3,21 +3,22 @@
     python ppo_adg.py --gamma adaptive --seed 1          # Algorithm A1 on Tetris-v0
     python ppo_adg.py --gamma 0.9 --env-id CartPole-v1   # plain PPO with a fixed discount
     python ppo_adg.py --gamma increasing                 # the Eq. 23 baseline
-    python ppo_adg.py --play runs/Tetris-v0__adaptive__s1/checkpoint.pt
 
-One file in the CleanRL manner: arguments, the four equations, networks, env factory, then one
-training loop in the order the algorithm runs. A run writes runs/<env>__<mode>__s<seed>/:
-args.json, episodes.csv, updates.csv (flushed every update), checkpoint.pt (every few minutes, at
-Ctrl-C and at the end; --resume continues from it) and, once the run completes, final.json.
+One file in the CleanRL manner: arguments, the four equations, networks, env factory, run
+management, then the training loop in the order Algorithm A1 runs. A run writes runs/<env>__<mode>__s<seed>/
+{args.json, episodes.csv, updates.csv, checkpoint.pt (for --resume), final.json}. `python play.py RUN` watches it.
 """
 import argparse
+import contextlib
 import csv
 import dataclasses
 import json
+import math
 import os
 import signal
 import sys
 import time
+import typing
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -27,91 +28,98 @@ import torch
 import torch.nn as nn
 from tqdm import tqdm
 
+AGENT = "ppo_adg"
+RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "progress", "torch_threads")  # a --resume may change
 
-def _arg(default, help):
+
+def arg(default, help):
     return field(default=default, metadata={"help": help})
 
 
 @dataclass
 class Args:
-    gamma: str = _arg("adaptive", "'adaptive' (Algorithm A1), 'increasing' (Eq. 23) or a fixed discount in (0, 1)")
-    seed: int = _arg(1, "seed of torch, numpy and the envs")
-    env_id: str = _arg("Tetris-v0", "Gymnasium id with a Discrete action space")
-    total_steps: int = _arg(3_000_000, "environment steps, summed over the parallel envs")
-    num_envs: int = _arg(16, "parallel envs (the paper's parallel agents)")
-    num_steps: int = _arg(128, "rollout length per env and update (T of Eq. 18)")
-    lr: float = _arg(1e-3, "Adam learning rate (actor and critics)")
-    update_epochs: int = _arg(4, "passes over each rollout")
-    num_minibatches: int = _arg(4, "minibatches per pass")
-    clip_coef: float = _arg(0.2, "PPO clip epsilon of Eq. 16")
-    ent_coef: float = _arg(0.01, "entropy bonus")
-    vf_coef: float = _arg(0.5, "weight of the critic losses")
-    max_grad_norm: float = _arg(0.5, "gradient-norm clip, per network")
-    gae_lambda: float = _arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
-    norm_adv: bool = _arg(True, "normalise A(gamma1) per minibatch for the policy loss")
-    hidden: str = _arg("128,128", "hidden layer sizes of the actor and of each critic")
-    gamma1_init: float = _arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
-    gamma2_init: float = _arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
-    adapt_step: float = _arg(0.01, "c of Eq. 12")
-    max_episode_steps: int = _arg(0, "time limit per game/episode (0: none; Tetris never truncates)")
-    runs_root: str = _arg("runs", "folder of the run folders")
-    run_dir: str = _arg("", "run folder (default: <runs-root>/<env>__<mode>__s<seed>)")
-    resume: bool = _arg(False, "continue the run in the run folder from its checkpoint")
-    play: str = _arg("", "checkpoint.pt to watch play one game instead of training")
-    checkpoint_minutes: float = _arg(5.0, "minutes between checkpoints")
-    torch_threads: int = _arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
-    no_progress: bool = _arg(False, "no tqdm bar")
+    gamma: str = arg("adaptive", "'adaptive' (Algorithm A1), 'increasing' (Eq. 23) or a fixed discount in (0, 1)")
+    seed: int = arg(1, "seed of torch, numpy and the envs")
+    env_id: str = arg("Tetris-v0", "Gymnasium id with a Discrete action space")
+    total_steps: int | None = arg(3_000_000, "env steps over all envs, rounded up to whole updates (resume: the run's)")
+    num_envs: int = arg(16, "parallel envs (the paper's parallel agents)")
+    num_steps: int = arg(128, "rollout length per env and update (T of Eq. 18)")
+    lr: float = arg(1e-3, "Adam learning rate (actor and critics)")
+    update_epochs: int = arg(4, "passes over each rollout")
+    num_minibatches: int = arg(4, "minibatches per pass")
+    clip_coef: float = arg(0.2, "PPO clip epsilon of Eq. 16")
+    ent_coef: float = arg(0.01, "entropy bonus")
+    vf_coef: float = arg(0.5, "weight of the critic losses")
+    max_grad_norm: float = arg(0.5, "gradient-norm clip, per network")
+    gae_lambda: float = arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
+    norm_adv: bool = arg(True, "normalise A(gamma1) per minibatch for the policy loss")
+    hidden: str = arg("128,128", "hidden layer sizes of the actor and of each critic, comma-separated")
+    gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
+    gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
+    c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
+    max_episode_steps: int | None = arg(None, "time limit per game/episode (default: the env's; Tetris has none)")
+    runs_root: str = arg("runs", "folder of the run folders")
+    run_dir: str | None = arg(None, "run folder (default: RUNS_ROOT/<env>__<mode>__s<seed>)")
+    resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
+    checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
+    torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
+    progress: bool = arg(True, "a tqdm progress bar")
+
+
+class UserError(ValueError):
+    """Bad input (an argument, a checkpoint, a run folder): main() prints one line and exits 2."""
 
 
 def parse_gamma(text):
     """--gamma's value: 'adaptive', 'increasing' or a float strictly inside (0, 1)."""
     if text in ("adaptive", "increasing"):
         return text
-    try:
-        gamma = float(text)
-    except ValueError:
-        gamma = float("nan")
-    if not 0.0 < gamma < 1.0:
-        raise ValueError(f"--gamma must be 'adaptive', 'increasing' or a float in (0, 1), got {text!r}")
-    return gamma
+    with contextlib.suppress(TypeError, ValueError):
+        if 0.0 < float(text) < 1.0:  # nan fails too
+            return float(text)
+    raise UserError(f"--gamma must be 'adaptive', 'increasing' or a float in (0, 1), got {text!r}")
+
+
+def check_args(args):
+    """Raise UserError naming the first bad argument, so a run never starts on one."""
+    parse_gamma(args.gamma)
+    if not all(h.strip().isdigit() and int(h) > 0 for h in str(args.hidden).split(",")):
+        raise UserError(f"--hidden must be comma-separated positive integers like 128,128, got {args.hidden!r}")
+    if args.total_steps is None and not args.resume:
+        raise UserError("--total-steps must be given for a new run")
+    for name in ("total_steps", "num_envs", "num_steps", "update_epochs", "num_minibatches", "max_episode_steps",
+                 "torch_threads", "lr", "clip_coef", "vf_coef", "max_grad_norm", "c", "checkpoint_minutes"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:  # also for nan; None: the env's limit, the run's budget
+            raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
+    if (args.num_envs * args.num_steps) % args.num_minibatches:
+        raise UserError("--num-envs * --num-steps must be divisible by --num-minibatches")
+    if not (args.ent_coef >= 0 and 0 <= args.gae_lambda <= 1 and 0 < args.gamma1_init <= args.gamma2_init < 1):
+        raise UserError("need --ent-coef >= 0, 0 <= --gae-lambda <= 1 and 0 < --gamma1-init <= --gamma2-init < 1")
 
 
 def parse_args(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    """Args from the command line; a bad flag is one line and exit status 2, not a usage block."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False,  # see --total-steps
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    # bad input is one line and exit status 2, not argparse's usage block
     parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
     for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if isinstance(f.default, bool):
-            action = argparse.BooleanOptionalAction if f.default else "store_true"
-            parser.add_argument(flag, action=action, default=f.default, help=f.metadata["help"])
-        else:
-            parser.add_argument(flag, type=type(f.default), default=f.default, help=f.metadata["help"])
+        kind = {"action": argparse.BooleanOptionalAction} if f.type is bool else \
+            {"type": (typing.get_args(f.type) or [f.type])[0]}  # `int | None` parses as int
+        parser.add_argument("--" + f.name.replace("_", "-"), default=f.default, help=f.metadata["help"], **kind)
     argv = sys.argv[1:] if argv is None else list(argv)
     args = Args(**vars(parser.parse_args(argv)))
-    try:
-        parse_gamma(args.gamma)
-    except ValueError as e:
-        parser.error(str(e))
-    if not 0.0 < args.gamma1_init <= args.gamma2_init < 1.0:
-        parser.error("need 0 < --gamma1-init <= --gamma2-init < 1")
-    if min(args.num_envs, args.num_steps, args.update_epochs, args.num_minibatches) < 1 or \
-            (args.num_envs * args.num_steps) % args.num_minibatches:
-        parser.error("need --num-envs, --num-steps, --update-epochs, --num-minibatches >= 1, and "
-                     "--num-envs * --num-steps divisible by --num-minibatches")
-    args.total_steps_given = any(a.split("=")[0] == "--total-steps" for a in argv)
-    return args
+    if args.resume and not any(a.split("=")[0] == "--total-steps" for a in argv):
+        args.total_steps = None  # keep the run's own budget
+    return args  # checked by check_args when the run starts
 
 
 # ---- the adaptive discount factor: Eq. 12, 13, 23 and the advantage of Eq. 18 ----------------
 def correction(delta_prev, delta, eps=1e-8):
-    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t.
-
-    sigma damps the step of Eq. 12 while the critic's TD error still moves a lot. sigma = 1 on
-    the first update (delta_prev is None). delta is floored at eps so sigma stays finite as
-    delta -> 0 (never NaN or inf). Here delta is the batch mean of critic 1's squared one-step TD
-    errors on the rollout, measured before the update."""
+    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t, which damps the step of Eq. 12 while
+    the critic's TD error still moves a lot. sigma = 1 on the first update (delta_prev is None);
+    delta is floored at eps so sigma stays finite as delta -> 0. Here delta is the batch mean of
+    critic 1's squared one-step TD errors on the rollout, measured before the update."""
     if delta_prev is None:
         return 1.0
     return 1.0 + abs(delta_prev - delta) / max(delta, eps)
@@ -119,10 +127,8 @@ def correction(delta_prev, delta, eps=1e-8):
 
 def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
     """Eq. 12: move gamma1 up when mean A(gamma1) < mean A(gamma2), move gamma2 down when it is
-    greater, by c / sigma; do nothing when the means are equal or gamma1 == gamma2.
-
-    A step that would cross the other discount stops at it, so the two meet (gamma1 == gamma2)
-    and adaptation is over for good; gamma1 <= gamma2 always holds."""
+    greater, by c / sigma; do nothing when the means are equal or gamma1 == gamma2. A step that
+    would cross the other discount stops at it, so the two meet and adaptation is over for good."""
     if gamma1 >= gamma2 or adv1_mean == adv2_mean:
         return gamma1, gamma2
     step = c / sigma
@@ -132,15 +138,12 @@ def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
 
 
 def increase_discount(gamma, final=0.99):
-    """Eq. 23, the 'progressively increasing' baseline: gamma_{k+1} = 1 - 0.98 (1 - gamma_k),
-    capped at final (0.99 in the paper)."""
+    """Eq. 23, the 'progressively increasing' baseline: gamma_{k+1} = 1 - 0.98 (1 - gamma_k) <= final."""
     return min(1.0 - 0.98 * (1.0 - gamma), final)
 
 
 def advantages(rewards, values, last_value, terminated, gamma, lam=1.0):
-    """Eq. 18 on a (T, N) rollout:
-    A_t(gamma) = r_{t+1} + gamma r_{t+2} + ... + gamma^{T-1-t} V(s_T) - V(s_t).
-
+    """Eq. 18 on a (T, N) rollout: A_t(gamma) = r_{t+1} + ... + gamma^{T-1-t} V(s_T) - V(s_t).
     terminated[t, n]: step t ended env n's game, so nothing is bootstrapped across it (the training
     loop also passes time-limit cuts here, with gamma * V(final obs) already added to their reward).
     last_value (N,): V(s_T), the state after the rollout. lam = 1 is Eq. 18 exactly; lam < 1 is
@@ -170,304 +173,323 @@ def mlp(in_dim, hidden, out_dim, out_gain):
 
 
 def value(critic, x):
-    return critic(x).squeeze(-1)
+    return critic(torch.as_tensor(x, dtype=torch.float32)).squeeze(-1)
 
 
-def make_envs(env_id, num_envs, max_episode_steps=0):
-    """Ids with a vector entry point that autoresets in the same step (Tetris-v0) get that batched
-    env; all others (CartPole-v1's vector env autoresets on the next step) a SyncVectorEnv. Either
-    way the obs after a game over is already the next game's, its last obs in info["final_obs"]."""
+def make_envs(env_id, num_envs, max_episode_steps=None):
+    """Tetris gets its batched vector env; any other id a SyncVectorEnv that, like it, autoresets in
+    the same step: the obs after a game over is already the next game's, its last in info["final_obs"]."""
     if env_id.startswith("Tetris"):
         import tetris  # noqa: F401  (registers Tetris-v0)
+    if env_id not in gym.registry:
+        raise UserError(f"--env-id: no registered Gymnasium env {env_id!r}")
     kwargs = {"max_episode_steps": max_episode_steps} if max_episode_steps else {}
-    same_step, envs = gym.vector.AutoresetMode.SAME_STEP, None
-    if gym.spec(env_id).vector_entry_point is not None:
-        envs = gym.make_vec(env_id, num_envs, vectorization_mode="vector_entry_point", **kwargs)
-        if envs.metadata.get("autoreset_mode") != same_step:
-            envs = envs.close()  # None: fall back to sync
-    if envs is None:
-        envs = gym.make_vec(env_id, num_envs, vectorization_mode="sync", vector_kwargs={"autoreset_mode": same_step},
-                            **kwargs)
+    same_step = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP}
+    kwargs.update({"vectorization_mode": "vector_entry_point"} if env_id.startswith("Tetris") else
+                  {"vectorization_mode": "sync", "vector_kwargs": same_step})
+    envs = gym.make_vec(env_id, num_envs, **kwargs)
     if not isinstance(envs.single_action_space, gym.spaces.Discrete):
-        raise SystemExit(f"error: ppo_adg.py needs a Discrete action space, {env_id} has {envs.single_action_space}")
+        envs.close()
+        raise UserError(f"ppo_adg.py needs a Discrete action space, {env_id} has {envs.single_action_space}")
     return envs
 
 
-# Exact resume needs the envs' whole state. The Tetris vector env pickles as it is; a
-# SyncVectorEnv holds unpicklable factories, so we pickle its sub-envs (state and np_random).
-def env_state(envs):
-    return envs.envs if isinstance(envs, gym.vector.SyncVectorEnv) else envs
-
-
-def restore_envs(envs, state):
-    if isinstance(envs, gym.vector.SyncVectorEnv):
-        envs.envs = state
-        return envs
-    return state
-
-
-def step_lines(info, done):
-    """Lines cleared this step per env; a finished game's last step is in final_info."""
-    lines = np.asarray(info.get("lines", np.zeros(len(done))), np.int64)
-    final = info.get("final_info", {})
-    return np.where(done, final["lines"], lines) if done.any() and "lines" in final else lines
-
-
-def truncate_csv(path, column, limit):
-    """Drop rows written after the checkpoint, so a resumed run does not repeat them."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    with open(path, "w", newline="") as f:
-        csv.writer(f).writerows([rows[0]] + [r for r in rows[1:] if int(r[column]) <= limit])
-
-
+# ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
 EPISODE_COLUMNS = ["global_step", "episode_return", "lines", "length"]
 UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean",
                   "policy_loss", "value_loss1", "value_loss2", "entropy", "approx_kl", "sps"]
 
 
-def mode_name(gamma):
-    return gamma if isinstance(gamma, str) else f"fixed{gamma}"
+@dataclass
+class LoopState:
+    """Everything the training loop carries from one update to the next; a checkpoint saves it."""
+    gamma1: float
+    gamma2: float
+    np_rng: np.random.Generator  # minibatch order
+    next_obs: np.ndarray
+    ep_return: np.ndarray  # per env, of the game in progress
+    ep_length: np.ndarray
+    ep_lines: np.ndarray
+    recent: deque = field(default_factory=lambda: deque(maxlen=100))  # (return, lines) of the last games
+    delta_prev: float | None = None  # Eq. 13's delta_{t-1}
+    met_update: int | None = None  # the update at which gamma1 met gamma2
+    met_step: int | None = None
+    update: int = 0
+    global_step: int = 0
+    wall_time: float = 0.0  # seconds spent training, over all sessions
+
+
+class RunFolder:
+    """The run folder (args.json, episodes.csv, updates.csv, checkpoint.pt, final.json). RunFolder(args)
+    checks the arguments and finds the folder: a new run needs a fresh one; a resume loads the
+    checkpoint and its arguments but for RESUME_OVERRIDES (total_steps None keeps the run's own)."""
+
+    def __init__(self, args):
+        check_args(args)
+        gamma = parse_gamma(args.gamma)  # default folder <env>__<adaptive|increasing|fixed<gamma>>__s<seed>
+        mode = gamma if isinstance(gamma, str) else f"fixed{gamma!r}"
+        self.dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode}__s{args.seed}")
+        self.checkpoint, self.logs, path = None, {}, os.path.join(self.dir, "checkpoint.pt")
+        if not args.resume and os.path.exists(path):  # logs without a checkpoint: a run cut off, start over
+            raise UserError(f"{self.dir} already holds a run: pass --resume, or another --run-dir")
+        if args.resume and not os.path.isfile(path):
+            raise UserError(f"--resume: no checkpoint at {path}")
+        if args.resume:
+            self.checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+            if not isinstance(self.checkpoint, dict) or self.checkpoint.get("agent") != AGENT:
+                raise UserError(f"--resume: {path} is not a {AGENT}.py checkpoint")
+            args = Args(**{**self.checkpoint["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
+                                                         if getattr(args, k) is not None}})
+        self.args = dataclasses.replace(args, run_dir=self.dir)
+
+    def open_logs(self):
+        """Make the folder, write args.json (the arguments in force), open the logs, return their CSV
+        writers. A resume cuts each log back to its checkpoint size: its logs equal an unbroken run's."""
+        os.makedirs(self.dir, exist_ok=True)
+        with open(os.path.join(self.dir, "args.json"), "w") as f:
+            json.dump(dataclasses.asdict(self.args), f, indent=2)
+        with contextlib.suppress(FileNotFoundError):  # unfinished until the loop ends
+            os.remove(os.path.join(self.dir, "final.json"))
+        for name, columns in (("episodes", EPISODE_COLUMNS), ("updates", UPDATE_COLUMNS)):
+            file = self.logs[name] = open(os.path.join(self.dir, name + ".csv"), "r+" if self.checkpoint else "w",
+                                          newline="")
+            if self.checkpoint:
+                file.truncate(self.checkpoint["log_sizes"][name])
+                file.seek(self.checkpoint["log_sizes"][name])
+            else:
+                csv.writer(file).writerow(columns)
+        return csv.writer(self.logs["episodes"]), csv.writer(self.logs["updates"])
+
+    def flush_logs(self):
+        for file in self.logs.values():
+            file.flush()
+
+    def save_checkpoint(self, state, envs, **parts):
+        """parts: the nets and the optimizer, each saved by its state_dict()."""
+        self.flush_logs()
+        path = os.path.join(self.dir, "checkpoint.pt")
+        torch.save({"agent": AGENT, "args": dataclasses.asdict(self.args), "state": vars(state),
+                    "log_sizes": {name: file.tell() for name, file in self.logs.items()},
+                    "torch_rng": torch.get_rng_state(),  # a SyncVectorEnv's factories do not pickle: its envs do
+                    "envs": envs.envs if isinstance(envs, gym.vector.SyncVectorEnv) else envs,
+                    **{name: part.state_dict() for name, part in parts.items()}}, path + ".tmp")
+        os.replace(path + ".tmp", path)  # a kill mid-save never leaves a broken checkpoint
+
+    def load_checkpoint(self, envs, **parts):
+        """Resume: each part's state_dict and torch's RNG put back in place; returns (loop state, envs)."""
+        for name, part in parts.items():
+            part.load_state_dict(self.checkpoint[name])
+        torch.set_rng_state(self.checkpoint["torch_rng"])
+        if isinstance(envs, gym.vector.SyncVectorEnv):
+            envs.envs = self.checkpoint["envs"]
+            return LoopState(**self.checkpoint["state"]), envs
+        return LoopState(**self.checkpoint["state"]), self.checkpoint["envs"]  # the Tetris vector env, whole
+
+    @contextlib.contextmanager
+    def stop_signals(self):
+        """Ctrl-C or SIGTERM: stop after the current update (yields the signals received); a second
+        one stops at once. The old handlers come back on exit."""
+        received = []
+        def on_signal(signum, frame):
+            if received:
+                raise KeyboardInterrupt
+            received.append(signum)
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield received
+        finally:
+            for s, handler in old.items():
+                signal.signal(s, handler)
+
+    def finish(self, state, stopped_by):
+        """Close the logs. A stopped run exits 128 + signal number (130 Ctrl-C, 143 SIGTERM); a
+        finished one writes final.json and returns it."""
+        for file in self.logs.values():
+            file.close()
+        if stopped_by:
+            print(f"interrupted: checkpoint at step {state.global_step} in {self.dir}; continue with --resume",
+                  file=sys.stderr)
+            raise SystemExit(128 + stopped_by[0])
+        final = {"total_steps": state.global_step, "updates": state.update, "gamma1": state.gamma1,
+                 "gamma2": state.gamma2, "met_update": state.met_update, "met_step": state.met_step,
+                 "wall_time_s": round(state.wall_time, 2)}
+        with open(os.path.join(self.dir, "final.json"), "w") as f:
+            json.dump(final, f, indent=2)
+        return final
+
+
+# ---- training: Algorithm A1 ---------------------------------------------------------------------
+def ppo_update(actor, critics, optimizer, rollout, np_rng, args):
+    """A1 line 15: update_epochs passes of minibatch PPO over one rollout (obs, actions, log-probs,
+    A(gamma1), [each critic's target]), minimising the clipped policy loss on A(gamma1) (Eq. 16) minus
+    the entropy bonus plus each critic's squared error. Returns each loss's mean over the minibatches."""
+    b_obs, b_act, b_logp, b_adv, b_targets = rollout
+    batch_size, mb_size = len(b_act), len(b_act) // args.num_minibatches
+    sums = {"policy_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0}
+    for _epoch in range(args.update_epochs):
+        perm = torch.as_tensor(np_rng.permutation(batch_size))
+        for start in range(0, batch_size, mb_size):
+            idx = perm[start:start + mb_size]
+            obs = b_obs[idx]
+            logp_all = torch.log_softmax(actor(obs), -1)
+            logratio = logp_all.gather(1, b_act[idx, None]).squeeze(1) - b_logp[idx]
+            ratio = logratio.exp()
+            entropy = -(logp_all.exp() * logp_all).sum(-1).mean()
+            adv = b_adv[idx]
+            if args.norm_adv:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            policy_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)).mean()
+            value_losses = [0.5 * ((value(c, obs) - g[idx]) ** 2).mean() for c, g in zip(critics, b_targets)]
+            loss = policy_loss - args.ent_coef * entropy + args.vf_coef * sum(value_losses)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            for net in [actor] + critics:
+                nn.utils.clip_grad_norm_(net.parameters(), args.max_grad_norm)
+            optimizer.step()
+            approx_kl = ((ratio - 1) - logratio).mean()  # Schulman's k3 estimator
+            terms = {"policy_loss": policy_loss, "entropy": entropy, "approx_kl": approx_kl}
+            terms.update({f"value_loss{i + 1}": v for i, v in enumerate(value_losses)})
+            for name, term in terms.items():
+                sums[name] = sums.get(name, 0.0) + term.item()
+    return {name: total / (args.update_epochs * args.num_minibatches) for name, total in sums.items()}
 
 
 def train(args):
-    mode = parse_gamma(args.gamma)
-    run_dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode_name(mode)}__s{args.seed}")
-    ckpt_path = os.path.join(run_dir, "checkpoint.pt")
-    if args.resume:
-        if not os.path.exists(ckpt_path):
-            raise SystemExit(f"error: --resume: no checkpoint at {ckpt_path}")
-        ckpt = torch.load(ckpt_path, weights_only=False)
-        given = getattr(args, "total_steps_given", True)  # parse_args tells; a caller in Python gives it
-        args = Args(**{**ckpt["args"], "total_steps": args.total_steps if given else ckpt["args"]["total_steps"],
-                       "no_progress": args.no_progress, "run_dir": run_dir, "resume": True})
-        mode = parse_gamma(args.gamma)
-    elif os.path.exists(os.path.join(run_dir, "updates.csv")):
-        raise SystemExit(f"error: {run_dir} already holds a run: pass --resume, or another --run-dir")
+    """Algorithm A1 (adaptive), or PPO with a fixed or Eq. 23 discount; returns final.json's summary."""
+    run = RunFolder(args)
+    args, mode = run.args, parse_gamma(run.args.gamma)
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     torch.manual_seed(args.seed)
-    np_rng = np.random.default_rng(args.seed)  # minibatch order
     T, N = args.num_steps, args.num_envs
-    batch_size, mb_size = T * N, T * N // args.num_minibatches
-    num_updates = max(1, args.total_steps // batch_size)
-    adaptive = mode == "adaptive"
-
+    num_updates = math.ceil(args.total_steps / (T * N))
     envs = make_envs(args.env_id, N, args.max_episode_steps)
     obs_shape, n_actions = envs.single_observation_space.shape, envs.single_action_space.n
-    hidden, obs_dim = [int(h) for h in args.hidden.split(",") if h], int(np.prod(obs_shape))
-    actor = mlp(obs_dim, hidden, n_actions, 0.01)
-    critic1 = mlp(obs_dim, hidden, 1, 1.0)
-    critic2 = mlp(obs_dim, hidden, 1, 1.0) if adaptive else None  # its own parameters psi2
-    nets = [net for net in (actor, critic1, critic2) if net is not None]
-    optimizer = torch.optim.Adam([p for net in nets for p in net.parameters()], lr=args.lr, eps=1e-5,
+    hidden, obs_dim = [int(h) for h in args.hidden.split(",")], int(np.prod(obs_shape))
+    # A1 lines 1-2: the networks phi, psi1 (and psi2 while adaptive), then the discounts
+    nets = {"actor": mlp(obs_dim, hidden, n_actions, 0.01), "critic1": mlp(obs_dim, hidden, 1, 1.0)}
+    if mode == "adaptive":
+        nets["critic2"] = mlp(obs_dim, hidden, 1, 1.0)
+    actor, critic1, critic2 = nets["actor"], nets["critic1"], nets.get("critic2")
+    optimizer = torch.optim.Adam([p for net in nets.values() for p in net.parameters()], lr=args.lr, eps=1e-5,
                                  fused=True)
-
-    # gamma state: adaptive starts at (0.5, 0.99); increasing at 0.5; fixed keeps gamma1 = gamma2
-    if adaptive:
-        gamma1, gamma2 = args.gamma1_init, args.gamma2_init
+    if run.checkpoint:
+        state, envs = run.load_checkpoint(envs, **nets, optimizer=optimizer)
     else:
-        gamma1 = gamma2 = args.gamma1_init if mode == "increasing" else mode
-    met_update = 0 if adaptive and gamma1 == gamma2 else None
-    delta_prev, update, global_step, elapsed = None, 0, 0, 0.0
-    next_obs, _ = envs.reset(seed=args.seed)
-    ep_ret, ep_len, ep_lines = np.zeros(N), np.zeros(N, np.int64), np.zeros(N, np.int64)
-    recent = deque(maxlen=100)  # (return, lines) of the last games, for the progress bar
-
-    if args.resume:
-        for net, key in zip(nets, ("actor", "critic1", "critic2")):
-            net.load_state_dict(ckpt[key])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        envs = restore_envs(envs, ckpt["envs"])
-        torch.set_rng_state(ckpt["torch_rng"])
-        (np_rng, gamma1, gamma2, met_update, delta_prev, update, global_step, elapsed, next_obs,
-         ep_ret, ep_len, ep_lines, recent) = ckpt["loop"]
-        truncate_csv(os.path.join(run_dir, "updates.csv"), 1, update)
-        truncate_csv(os.path.join(run_dir, "episodes.csv"), 0, global_step)
-    else:
-        os.makedirs(run_dir, exist_ok=True)
-        with open(os.path.join(run_dir, "args.json"), "w") as f:
-            json.dump(dataclasses.asdict(args), f, indent=2)
-    files = [open(os.path.join(run_dir, name), "a", newline="") for name in ("episodes.csv", "updates.csv")]
-    ep_csv, up_csv = (csv.writer(f) for f in files)
-    if not args.resume:
-        ep_csv.writerow(EPISODE_COLUMNS)
-        up_csv.writerow(UPDATE_COLUMNS)
-
-    def save_checkpoint():
-        loop = (np_rng, gamma1, gamma2, met_update, delta_prev, update, global_step, elapsed, next_obs,
-                ep_ret, ep_len, ep_lines, recent)
-        state = {"args": dataclasses.asdict(args), "actor": actor.state_dict(), "critic1": critic1.state_dict(),
-                 "critic2": critic2.state_dict() if critic2 else None, "optimizer": optimizer.state_dict(),
-                 "envs": env_state(envs), "torch_rng": torch.get_rng_state(), "loop": loop}
-        torch.save(state, ckpt_path + ".tmp")
-        os.replace(ckpt_path + ".tmp", ckpt_path)
-
-    # Ctrl-C: finish the current update, checkpoint, stop; a second Ctrl-C stops at once
-    stop = []
-    def on_sigint(signum, frame):
-        stop.append(signum)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    old_handler = signal.signal(signal.SIGINT, on_sigint)
-
+        gamma1 = args.gamma1_init if mode in ("adaptive", "increasing") else mode
+        state = LoopState(gamma1=gamma1, gamma2=args.gamma2_init if mode == "adaptive" else gamma1,
+                          np_rng=np.random.default_rng(args.seed), next_obs=envs.reset(seed=args.seed)[0],
+                          ep_return=np.zeros(N), ep_length=np.zeros(N, np.int64), ep_lines=np.zeros(N, np.int64))
+    episodes_csv, updates_csv = run.open_logs()
     obs_buf, act_buf = np.zeros((T, N) + obs_shape, envs.single_observation_space.dtype), np.zeros((T, N), np.int64)
     logp_buf, rew_buf, done_buf = np.zeros((T, N), np.float32), np.zeros((T, N)), np.zeros((T, N), bool)
     val_buf, boot_buf = np.zeros((2, T, N), np.float32), np.zeros((2, T, N), np.float32)
-    bar = tqdm(total=num_updates * batch_size, initial=global_step, unit="step", disable=args.no_progress,
-               dynamic_ncols=True)
-    last_ckpt = time.time()
-    try:
-        while update < num_updates and not stop:
+    bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step", disable=not args.progress)
+    last_checkpoint = time.time()
+    with run.stop_signals() as stopped_by:
+        while state.update < num_updates and not stopped_by:
             t0 = time.time()
-            update += 1
-            two_critics = adaptive and met_update is None
-            critics = (critic1, critic2) if two_critics else (critic1,)
-            # ---- 1. roll out the current policy in the N envs (Algorithm A1 line 4) ----
+            state.update += 1
+            # critic 2 trains until gamma1 meets gamma2, then retires for good
+            critics = [critic1, critic2] if critic2 and state.met_update is None else [critic1]
+
+            # ---- A1 line 4: roll out the current policy in the N envs ----
             for t in range(T):
-                obs_buf[t] = next_obs
+                obs_buf[t] = state.next_obs
                 with torch.no_grad():
-                    x = torch.as_tensor(next_obs, dtype=torch.float32)
-                    logp_all = torch.log_softmax(actor(x), -1)
+                    logp_all = torch.log_softmax(actor(torch.as_tensor(state.next_obs, dtype=torch.float32)), -1)
                     # inverse-CDF sampling: a third of torch.multinomial's cost at this size
                     u = torch.rand(N, 1)
                     action = (logp_all.exp().cumsum(-1) < u).sum(-1, keepdim=True).clamp_(max=n_actions - 1)
                     logp_buf[t] = logp_all.gather(1, action).squeeze(1).numpy()
                     for i, critic in enumerate(critics):
-                        val_buf[i, t] = value(critic, x).numpy()
+                        val_buf[i, t] = value(critic, state.next_obs).numpy()
                 act_buf[t] = action = action.squeeze(1).numpy()
-                next_obs, reward, terminated, truncated, info = envs.step(action)
+                state.next_obs, reward, terminated, truncated, info = envs.step(action)
                 done = terminated | truncated
                 rew_buf[t], done_buf[t], boot_buf[:, t] = reward, done, 0.0
                 cut = np.flatnonzero(truncated & ~terminated)
                 if len(cut):  # a time limit is not a game over: bootstrap from V(final obs)
-                    final = torch.as_tensor(np.stack([info["final_obs"][i] for i in cut]), dtype=torch.float32)
                     with torch.no_grad():
                         for i, critic in enumerate(critics):
-                            boot_buf[i, t, cut] = value(critic, final).numpy()
-                global_step, ep_ret, ep_len = global_step + N, ep_ret + reward, ep_len + 1
-                ep_lines += step_lines(info, done)
+                            boot_buf[i, t, cut] = value(critic, np.stack([info["final_obs"][j] for j in cut])).numpy()
+                state.global_step += N
+                state.ep_return += reward
+                state.ep_length += 1
+                lines, final = info.get("lines", np.zeros(N, np.int64)), info.get("final_info", {})  # Tetris only
+                state.ep_lines += np.where(done, final["lines"], lines) if "lines" in final else lines
                 for i in np.flatnonzero(done):
-                    ep_csv.writerow([global_step, float(ep_ret[i]), int(ep_lines[i]), int(ep_len[i])])
-                    recent.append((ep_ret[i], ep_lines[i]))
-                    ep_ret[i], ep_len[i], ep_lines[i] = 0.0, 0, 0
+                    episodes_csv.writerow([state.global_step, float(state.ep_return[i]), int(state.ep_lines[i]),
+                                           int(state.ep_length[i])])
+                    state.recent.append((state.ep_return[i], state.ep_lines[i]))
+                    state.ep_return[i], state.ep_length[i], state.ep_lines[i] = 0.0, 0, 0
             with torch.no_grad():
-                x = torch.as_tensor(next_obs, dtype=torch.float32)
-                last = [value(critic, x).numpy() for critic in critics]
+                last_values = [value(critic, state.next_obs).numpy() for critic in critics]
 
-            def adv_of(i, gamma, lam):  # Eq. 18 for critic i; a cut's bootstrap joins its reward
-                return advantages(rew_buf + gamma * boot_buf[i], val_buf[i], last[i], done_buf, gamma, lam)
+            # ---- A1 lines 5-6: G_t(gamma_i) and A_t(gamma_i), each critic at its own discount ----
+            def adv_of(i, gamma, lam=args.gae_lambda):
+                """Eq. 18 for critic i + 1 at discount gamma (a cut's bootstrap joins its reward)."""
+                return advantages(rew_buf + gamma * boot_buf[i], val_buf[i], last_values[i], done_buf, gamma, lam)
 
-            # ---- 2. delta, sigma (Eq. 13) and the discount update (Eq. 12 / Eq. 23) ----
-            delta = float(np.mean(adv_of(0, gamma1, 0.0) ** 2))  # critic 1's squared TD error
-            sigma = correction(delta_prev, delta)
-            delta_prev = delta
-            adv1_mean = adv2_mean = None
-            if two_critics:
-                # raw batch means of A(gamma_i), lines 5-7 of Algorithm A1
-                adv1_mean = float(adv_of(0, gamma1, args.gae_lambda).mean())
-                adv2_mean = float(adv_of(1, gamma2, args.gae_lambda).mean())
-                gamma1, gamma2 = adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, args.adapt_step)
-                if gamma1 == gamma2:
-                    met_update = update  # met: critic 2 and the rule retire for good
-            # Algorithm A1 line 14 trains with the gamma1 just set, so recompute A with it.
-            adv1 = adv_of(0, gamma1, args.gae_lambda)
+            adv1_mean = adv2_mean = ""  # raw batch means, compared while two critics train
+            if len(critics) == 2:
+                adv1_mean, adv2_mean = float(adv_of(0, state.gamma1).mean()), float(adv_of(1, state.gamma2).mean())
+
+            # ---- A1 lines 7-13: move the discounts (Eq. 12; Eq. 23 for the increasing baseline) ----
+            if mode == "increasing" and state.update > 1:
+                state.gamma1 = state.gamma2 = increase_discount(state.gamma1, args.gamma2_init)  # once per epoch
+            delta = float(np.mean(adv_of(0, state.gamma1, lam=0.0) ** 2))  # Eq. 13's delta: critic 1's TD error
+            sigma = correction(state.delta_prev, delta)
+            state.delta_prev = delta
+            if len(critics) == 2:
+                state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2, adv1_mean, adv2_mean,
+                                                             sigma, args.c)
+                if state.gamma1 == state.gamma2:
+                    state.met_update, state.met_step = state.update, state.global_step
+                    critics = [critic1]  # met: critic 2 is not trained again
+
+            # ---- A1 lines 14-15: PPO on A(gamma1), with the gamma1 just set ----
+            adv1 = adv_of(0, state.gamma1)
             # Each critic regresses on its own G_t(gamma_i) = A_t(gamma_i) + V(s_t), the T-step
-            # target of Algorithm A1 line 5. Eq. 17's one-step target r + gamma V(s') has the same
-            # fixed point; the multi-step one propagates rewards faster and is usual in PPO.
-            targets = [adv1 + val_buf[0]]
-            if two_critics and met_update is None:
-                targets.append(adv_of(1, gamma2, args.gae_lambda) + val_buf[1])
-            trained = [critic1, critic2][:len(targets)]
+            # return of Algorithm A1 line 5 (a departure from Eq. 17's one-step target).
+            targets = [adv1 + val_buf[0]] + ([adv_of(1, state.gamma2) + val_buf[1]] if len(critics) == 2 else [])
+            rollout = [torch.as_tensor(obs_buf.reshape((T * N,) + obs_shape), dtype=torch.float32),
+                       torch.as_tensor(act_buf.reshape(-1)), torch.as_tensor(logp_buf.reshape(-1)),
+                       torch.as_tensor(adv1.reshape(-1), dtype=torch.float32),
+                       [torch.as_tensor(g.reshape(-1), dtype=torch.float32) for g in targets]]
+            losses = ppo_update(actor, critics, optimizer, rollout, state.np_rng, args)
 
-            # ---- 3. PPO: clipped policy loss on A(gamma1) (Eq. 16), critics on their targets ----
-            b_obs = torch.as_tensor(obs_buf.reshape((batch_size,) + obs_shape), dtype=torch.float32)
-            b_act = torch.as_tensor(act_buf.reshape(-1))
-            b_logp = torch.as_tensor(logp_buf.reshape(-1))
-            b_adv = torch.as_tensor(adv1.reshape(-1), dtype=torch.float32)
-            b_targets = [torch.as_tensor(g.reshape(-1), dtype=torch.float32) for g in targets]
-            sums = np.zeros(4 + len(trained))  # policy loss, entropy, KL, count, value losses
-            for _epoch in range(args.update_epochs):
-                perm = torch.as_tensor(np_rng.permutation(batch_size))
-                for start in range(0, batch_size, mb_size):
-                    idx = perm[start:start + mb_size]
-                    obs = b_obs[idx]
-                    logp_all = torch.log_softmax(actor(obs), -1)
-                    logratio = logp_all.gather(1, b_act[idx, None]).squeeze(1) - b_logp[idx]
-                    ratio = logratio.exp()
-                    entropy = -(logp_all.exp() * logp_all).sum(-1).mean()
-                    adv = b_adv[idx]
-                    if args.norm_adv:
-                        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                    policy_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)).mean()
-                    v_losses = [0.5 * ((value(c, obs) - g[idx]) ** 2).mean() for c, g in zip(trained, b_targets)]
-                    loss = policy_loss - args.ent_coef * entropy + args.vf_coef * sum(v_losses)
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    for net in [actor] + trained:
-                        nn.utils.clip_grad_norm_(net.parameters(), args.max_grad_norm)
-                    optimizer.step()
-                    approx_kl = ((ratio - 1) - logratio).mean()  # Schulman's k3 estimator
-                    sums += [policy_loss.item(), entropy.item(), approx_kl.item(), 1] + [v.item() for v in v_losses]
-            means = sums / sums[3]
-            gamma1_used = gamma1
-            if mode == "increasing":  # Eq. 23 once per update, for the next one
-                gamma1 = gamma2 = increase_discount(gamma1, args.gamma2_init)
-
-            # ---- 4. log, checkpoint ----
+            # ---- log (gamma1, gamma2: after this update's step), checkpoint ----
             dt = time.time() - t0
-            elapsed += dt
-            up_csv.writerow([global_step, update, gamma1_used, gamma2 if adaptive else gamma1_used, sigma, delta,
-                             "" if adv1_mean is None else adv1_mean, "" if adv2_mean is None else adv2_mean, means[0], means[4],
-                             means[5] if len(trained) == 2 else "", means[1], means[2], round(batch_size / dt, 1)])
-            for f in files:
-                f.flush()
-            bar.update(batch_size)
-            rets, lines = zip(*recent) if recent else ([np.nan], [np.nan])
-            bar.set_postfix(sps=int(batch_size / dt), ret=f"{np.mean(rets):.2f}", lines=f"{np.mean(lines):.2f}",
-                            g1=f"{gamma1_used:.4f}", refresh=False)
-            if stop or update == num_updates or time.time() - last_ckpt > 60 * args.checkpoint_minutes:
-                save_checkpoint()
-                last_ckpt = time.time()
-    finally:
-        bar.close()
-        for f in files:
-            f.close()
-        signal.signal(signal.SIGINT, old_handler)
-        envs.close()
-    summary = {"total_steps": global_step, "updates": update, "gamma1": gamma1, "gamma2": gamma2,
-               "met_update": met_update, "wall_time_s": round(elapsed, 2)}
-    if stop:
-        print(f"interrupted: checkpoint at update {update} in {run_dir}; continue with --resume", file=sys.stderr)
-        raise SystemExit(130)
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
-        json.dump(summary, f, indent=2)
-    return summary
+            state.wall_time += dt
+            updates_csv.writerow([state.global_step, state.update, state.gamma1, state.gamma2, sigma, delta,
+                                  adv1_mean, adv2_mean, losses["policy_loss"], losses["value_loss1"],
+                                  losses.get("value_loss2", ""), losses["entropy"], losses["approx_kl"],
+                                  round(T * N / dt, 1)])
+            run.flush_logs()
+            returns, lines = zip(*state.recent) if state.recent else ([np.nan], [np.nan])
+            bar.set_postfix(sps=int(T * N / dt), ret=f"{np.mean(returns):.2f}", lines=f"{np.mean(lines):.2f}",
+                            g1=f"{state.gamma1:.4f}", refresh=False)
+            bar.update(T * N)
+            due = time.time() > last_checkpoint + 60 * args.checkpoint_minutes
+            if stopped_by or state.update == num_updates or due:
+                run.save_checkpoint(state, envs, **nets, optimizer=optimizer)
+                last_checkpoint = time.time()
+    bar.close()
+    envs.close()
+    return run.finish(state, stopped_by)
 
 
-def play(args):
-    """Watch the checkpoint's actor play one game (greedy actions), as ANSI text where it can."""
-    ckpt = torch.load(args.play, weights_only=False)
-    saved = Args(**ckpt["args"])
-    if saved.env_id.startswith("Tetris"):
-        import tetris  # noqa: F401
-    env = gym.make(saved.env_id)
-    if "ansi" in env.metadata.get("render_modes", []):
-        env = gym.make(saved.env_id, render_mode="ansi")
-    obs_dim = int(np.prod(env.observation_space.shape))
-    actor = mlp(obs_dim, [int(h) for h in saved.hidden.split(",") if h], env.action_space.n, 0.01)
-    actor.load_state_dict(ckpt["actor"])
-    (obs, info), total, lines, steps, done = env.reset(seed=args.seed), 0.0, 0, 0, False
-    while not done:
-        with torch.no_grad():
-            action = int(actor(torch.as_tensor(obs[None], dtype=torch.float32)).argmax())
-        obs, reward, terminated, truncated, info = env.step(action)
-        total, lines, steps, done = total + reward, lines + int(info.get("lines", 0)), steps + 1, terminated or truncated
-        frame = env.render() if env.render_mode == "ansi" else ""
-        print(f"\x1b[H\x1b[2J{frame}step {steps}  return {total:g}  lines {lines}", flush=True)
-        time.sleep(0.05)
-    env.close()
+def main(argv=None):
+    args = parse_args(argv)
+    try:
+        return train(args)
+    except UserError as e:
+        print(f"{AGENT}.py: error: {e}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: stop at once, the last checkpoint stays
+        sys.exit(130)
 
 
 if __name__ == "__main__":
-    cli_args = parse_args()
-    play(cli_args) if cli_args.play else train(cli_args)
+    main()

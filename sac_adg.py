@@ -1,21 +1,15 @@
 """SAC with the adaptive discount factor (Kim et al., Sensors 2022, section 4.3, Algorithm A2).
 
-One file, read top to bottom: arguments, the three discount rules, networks, replay buffer, env
-factory, then the training loop in the order Algorithm A2 runs. Layout after CleanRL's
-sac_continuous_action.py, but this is the value-network SAC of the paper (Haarnoja et al. 2018):
-for each discount gamma_i a state-value net V_psi_i with a Polyak-averaged copy, an action-value
-net Q_theta_i trained on r + gamma_i * V'_psi_i(s') (Eq. 20), V_psi_i trained on
-E_{a~pi}[Q_theta_i(s, a) - alpha log pi(a|s)] (Eq. 19), a tanh-Gaussian policy trained on
-alpha log pi - Q_theta_1 (Eq. 21, where the paper drops alpha). Departures, each said where made:
-two Q nets per discount and their minimum, as Haarnoja et al. 2018 do (`--no-twin-q`: the paper's
-one); Eq. 12/23 applied once per `--adapt-every` gradient steps (the paper's "epoch").
+    python sac_adg.py --gamma adaptive --seed 1          # Algorithm A2 on PlanarArm-v0
+    python sac_adg.py --gamma 0.98 --seed 1              # fixed discount
+    python sac_adg.py --gamma increasing --seed 1        # the Eq. 23 baseline
 
-    python sac_adg.py --gamma adaptive --seed 1 --env-id PlanarArm-v0
-    python sac_adg.py --gamma 0.98 --seed 1            # fixed discount
-    python sac_adg.py --gamma increasing --seed 1      # Eq. 23 baseline
-    python sac_adg.py --play runs/PlanarArm-v0__adaptive__s1/checkpoint.pt
+The paper's value-network SAC (Haarnoja et al. 2018) on ppo_adg.py's skeleton: arguments, the
+discount rules, networks, env factory, run management, then the training loop in the
+order Algorithm A2 runs. Run folders and logs as ppo_adg.py's; `python play.py RUN` renders a run.
 """
 import argparse
+import contextlib
 import copy
 import csv
 import dataclasses
@@ -26,7 +20,9 @@ import pickle
 import signal
 import sys
 import time
+import typing
 from collections import deque
+from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
@@ -35,85 +31,100 @@ import torch.nn as nn
 import torch.nn.functional as F
 from tqdm import tqdm
 
+AGENT = "sac_adg"
+RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "progress", "torch_threads")  # a --resume may change
 ARM_IDS = ("PlanarArm-v0", "PlanarArmContinuing-v0")
-ENV_KWARGS = ("n_links", "beta", "noise_std", "collision_penalty", "max_episode_steps")
-# flags a --resume may change; every other argument comes from the run's checkpoint
-RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "no_progress", "torch_threads")
 
 
-def arg(default, help, type=None):
-    return dataclasses.field(default=default, metadata={"help": help, "type": type})
+def arg(default, help):
+    return field(default=default, metadata={"help": help})
 
 
-@dataclasses.dataclass
+@dataclass
 class Args:
-    gamma: str = arg("adaptive", "'adaptive' (Eq. 12), 'increasing' (Eq. 23) or a fixed float in (0, 1)")
+    gamma: str = arg("adaptive", "'adaptive' (Algorithm A2), 'increasing' (Eq. 23) or a fixed discount in (0, 1)")
     seed: int = arg(1, "seed of torch, numpy and the env")
-    env_id: str = arg("PlanarArm-v0", "gymnasium id with a Box action space")
-    total_steps: int = arg(60_000, "env steps (= gradient steps after learning starts)")
+    env_id: str = arg("PlanarArm-v0", "Gymnasium id with a Box action space")
+    total_steps: int | None = arg(60_000, "env steps (= gradient steps after learning starts; resume: the run's)")
     learning_starts: int = arg(2_000, "uniform-random steps that fill the buffer before updates")
     buffer_size: int = arg(100_000, "replay capacity (transitions)")
     batch_size: int = arg(128, "transitions per gradient step")
-    hidden: int = arg(128, "units in each of the two hidden layers of every net")
+    hidden: str = arg("128,128", "hidden layer sizes of every net, comma-separated")
     policy_lr: float = arg(3e-4, "Adam learning rate of the policy")
     q_lr: float = arg(1e-3, "Adam learning rate of the V and Q nets")
     alpha: float = arg(0.005, "entropy weight (a constant, as in the paper)")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. 2018)")
     tau: float = arg(0.005, "Polyak rate of the target V nets")
+    gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
+    gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
     adapt_every: int = arg(100, "gradient steps per adaptation interval (Eq. 12/23, updates.csv)")
-    gamma1_init: float = arg(0.5, "starting gamma1 (adaptive and increasing)")
-    gamma2_init: float = arg(0.99, "starting gamma2 (adaptive); the cap of 'increasing'")
-    n_links: int = arg(None, "arm env: number of links (default: the env's)", int)
-    beta: float = arg(None, "arm env: joint step per unit action, rad", float)
-    noise_std: float = arg(None, "arm env: std of the transition noise, rad", float)
-    collision_penalty: float = arg(None, "arm env: size of the collision penalty (reward = -penalty, >= 0)", float)
-    max_episode_steps: int = arg(None, "arm env: time limit (truncation)", int)
-    runs_root: str = arg("runs", "folder holding run folders")
-    run_dir: str = arg(None, "run folder (default RUNS_ROOT/<env>__<mode>__s<seed>)", str)
-    resume: bool = arg(False, "continue the run folder's checkpoint (fresh start if none)")
-    play: str = arg(None, "render episodes of this checkpoint to play.gif / play.png", str)
-    play_episodes: int = arg(3, "episodes rendered by --play")
-    checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C and end)")
-    torch_threads: int = arg(1, "torch intra-op threads")
-    no_progress: bool = arg(False, "hide the tqdm bar")
+    max_episode_steps: int | None = arg(None, "time limit per episode (default: the env's)")
+    env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see arm_env.ArmEnv)")
+    runs_root: str = arg("runs", "folder of the run folders")
+    run_dir: str | None = arg(None, "run folder (default: RUNS_ROOT/<env>__<mode>__s<seed>)")
+    resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
+    checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
+    torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
+    progress: bool = arg(True, "a tqdm progress bar")
+
+
+class UserError(ValueError):
+    """Bad input (an argument, a checkpoint, a run folder): main() prints one line and exits 2."""
 
 
 def parse_gamma(text):
+    """--gamma's value: 'adaptive', 'increasing' or a float strictly inside (0, 1)."""
     if text in ("adaptive", "increasing"):
         return text
-    try:
+    with contextlib.suppress(TypeError, ValueError):
         if 0.0 < float(text) < 1.0:  # nan fails too
             return float(text)
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"expected adaptive, increasing or a float strictly inside (0, 1), got {text!r}")
+    raise UserError(f"--gamma must be 'adaptive', 'increasing' or a float in (0, 1), got {text!r}")
 
 
-def make_parser():
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], usage="%(prog)s --gamma "
-                                "adaptive|increasing|G --seed S [options]  (see --help)")
+def check_args(args):
+    """Raise UserError naming the first bad argument, so a run never starts on one."""
+    parse_gamma(args.gamma)
+    if not all(h.strip().isdigit() and int(h) > 0 for h in str(args.hidden).split(",")):
+        raise UserError(f"--hidden must be comma-separated positive integers like 128,128, got {args.hidden!r}")
+    if args.total_steps is None and not args.resume:
+        raise UserError("--total-steps must be given for a new run")
+    for name in ("total_steps", "learning_starts", "buffer_size", "batch_size", "adapt_every", "max_episode_steps",
+                 "torch_threads", "policy_lr", "q_lr", "c", "checkpoint_minutes"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:  # also for nan; None: the env's limit, the run's budget
+            raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
+    if not (args.alpha >= 0 and 0 < args.tau <= 1 and 0 < args.gamma1_init <= args.gamma2_init < 1):
+        raise UserError("need --alpha >= 0, 0 < --tau <= 1 and 0 < --gamma1-init <= --gamma2-init < 1")
+    with contextlib.suppress(ValueError):  # not JSON: the error below
+        if isinstance(json.loads(args.env_kwargs), dict):
+            return
+    raise UserError(f"--env-kwargs must be a JSON object like '{{\"noise_std\": 0.1}}', got {args.env_kwargs!r}")
+
+
+def parse_args(argv=None):
+    """Args from the command line; a bad flag is one line and exit status 2, not a usage block."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False,  # see --total-steps
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
     for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        if f.type is bool:
-            p.add_argument(flag, action=argparse.BooleanOptionalAction if f.default else "store_true",
-                           default=f.default, help=f.metadata["help"])
-        else:
-            kind = parse_gamma if f.name == "gamma" else (f.metadata["type"] or f.type)
-            p.add_argument(flag, type=kind, default=f.default,
-                           help=f.metadata["help"] + (f" (default {f.default})" if f.default is not None else ""))
-    # bad input is one line and exit status 2, not argparse's usage block
-    p.error = lambda message: p.exit(2, f"{p.prog}: error: {message} (see --help)\n")
-    return p
+        kind = {"action": argparse.BooleanOptionalAction} if f.type is bool else \
+            {"type": (typing.get_args(f.type) or [f.type])[0]}  # `int | None` parses as int
+        parser.add_argument("--" + f.name.replace("_", "-"), default=f.default, help=f.metadata["help"], **kind)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = Args(**vars(parser.parse_args(argv)))
+    if args.resume and not any(a.split("=")[0] == "--total-steps" for a in argv):
+        args.total_steps = None  # keep the run's own budget
+    return args  # checked by check_args when the run starts
 
 
-# ---- the adaptive discount factor: the same three functions as ppo_adg.py ----------------------
+# ---- the adaptive discount factor: the same three rules as ppo_adg.py, and Eq. 20's target ------
 def correction(delta_prev, delta, eps=1e-8):
-    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t.
-
-    Here delta is the batch mean of Q_theta1's squared TD error. sigma damps the step of Eq. 12
-    while the critic's TD error still moves a lot. sigma = 1 on the first update (delta_prev is
-    None). delta is floored at eps so sigma stays finite as delta -> 0 (never NaN or inf)."""
+    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t, which damps the step of Eq. 12 while
+    the critic's TD error still moves a lot. sigma = 1 on the first update (delta_prev is None);
+    delta is floored at eps so sigma stays finite as delta -> 0. Here delta is the batch mean of
+    Q_theta1's squared TD error."""
     if delta_prev is None:
         return 1.0
     return 1.0 + abs(delta_prev - delta) / max(delta, eps)
@@ -121,10 +132,8 @@ def correction(delta_prev, delta, eps=1e-8):
 
 def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
     """Eq. 12: move gamma1 up when mean A(gamma1) < mean A(gamma2), move gamma2 down when it is
-    greater, by c / sigma; do nothing when the means are equal or gamma1 == gamma2.
-
-    A step that would cross the other discount stops at it, so the two meet (gamma1 == gamma2)
-    and adaptation is over for good; gamma1 <= gamma2 always holds."""
+    greater, by c / sigma; do nothing when the means are equal or gamma1 == gamma2. A step that
+    would cross the other discount stops at it, so the two meet and adaptation is over for good."""
     if gamma1 >= gamma2 or adv1_mean == adv2_mean:
         return gamma1, gamma2
     step = c / sigma
@@ -134,60 +143,60 @@ def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
 
 
 def increase_discount(gamma, final=0.99):
-    """Eq. 23, the 'progressively increasing' baseline: gamma_{k+1} = 1 - 0.98 (1 - gamma_k),
-    capped at final (0.99 in the paper)."""
+    """Eq. 23, the 'progressively increasing' baseline: gamma_{k+1} = 1 - 0.98 (1 - gamma_k) <= final."""
     return min(1.0 - 0.98 * (1.0 - gamma), final)
 
 
 def soft_q_target(reward, terminated, v_next, gammas):
-    """Eq. 20's target r + gamma_i * V'_psi_i(s') for every critic set i at once (v_next: K x B,
-    gammas: K x 1). A terminal transition (collision) has no future, so no bootstrap; a time
-    limit is not terminal, so truncated steps bootstrap from the true final observation."""
+    """Eq. 20's target r + gamma_i V'_psi_i(s') for every critic set i at once (v_next: K x B, gammas: K x 1).
+    A collision (terminal) has no future to bootstrap; a time limit is not terminal, so it bootstraps."""
     return reward + gammas * (1.0 - terminated) * v_next
 
 
 # ---- networks ----------------------------------------------------------------------------------
 class Critics(nn.Module):
-    """K independent MLPs n_in -> hidden -> hidden -> 1, one per discount gamma_i, stored as
-    stacked weights (K, n_in, n_out) so all K run in one batched matmul: two critic sets cost
-    little more than one on a CPU, where small nets are dominated by per-op overhead."""
+    """K independent ReLU MLPs n_in -> hidden -> 1 (one per discount gamma_i and twin), stored as
+    stacked weights (K, n_in, n_out): one batched matmul runs all K, so two critic sets cost little
+    more than one on a CPU, where small nets are dominated by per-op overhead."""
 
     def __init__(self, k, n_in, hidden):
         super().__init__()
-        sizes = [n_in, hidden, hidden, 1]
+        sizes = [n_in, *hidden, 1]
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
         for a, b in zip(sizes[:-1], sizes[1:]):
             bound = 1.0 / math.sqrt(a)  # nn.Linear's default init
             self.weights.append(nn.Parameter(torch.empty(k, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(k, 1, b).uniform_(-bound, bound)))
 
-    def forward(self, x, detach=False):  # x: B x n_in -> K x B
-        h = x.expand(len(self.weights[0]), -1, -1)
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):  # detach: Eq. 21 moves pi, not Q
-            h = torch.baddbmm(b.detach(), h, w.detach()) if detach else torch.baddbmm(b, h, w)
+    def forward(self, x, k, detach=False):
+        """x: B x n_in -> k x B from the first k nets (the sets still training); detach: Eq. 21 moves pi, not Q."""
+        h = x.expand(k, -1, -1)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b[:k].detach(), h, w[:k].detach()) if detach else torch.baddbmm(b[:k], h, w[:k])
             h = F.relu(h) if i < len(self.weights) - 1 else h
         return h.squeeze(-1)
 
 
-LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
-
-
 class Actor(nn.Module):
+    """pi_phi: a Gaussian squashed by tanh into the action box; its log-std kept in [-5, 2]."""
+
     def __init__(self, n_obs, n_act, hidden, low, high):
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(n_obs, hidden), nn.ReLU(), nn.Linear(hidden, hidden),
-                                 nn.ReLU(), nn.Linear(hidden, 2 * n_act))
+        layers, width = [], n_obs
+        for h in hidden:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        self.net = nn.Sequential(*layers, nn.Linear(width, 2 * n_act))
         self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
         self.register_buffer("bias", torch.tensor((high + low) / 2.0, dtype=torch.float32))
 
     def dist(self, obs):
         mean, log_std = self.net(obs).chunk(2, -1)
-        log_std = LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (torch.tanh(log_std) + 1)
+        log_std = -5.0 + 0.5 * (2.0 - -5.0) * (torch.tanh(log_std) + 1)
         return mean, log_std
 
     def log_prob(self, mean, log_std, u=None, action=None):
-        """log pi(a|s) of a = tanh(u) * scale + bias, given u or a (change of variables, with
-        log(1 - tanh(u)^2) in its overflow-free form)."""
+        """log pi(a|s) of a = tanh(u) * scale + bias, given u or a (change of variables)."""
         if u is None:
             u = torch.atanh(((action - self.bias) / self.scale).clamp(-1 + 1e-6, 1 - 1e-6))
         gauss = -0.5 * ((u - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)
@@ -199,295 +208,286 @@ class Actor(nn.Module):
         u = mean + log_std.exp() * torch.randn_like(mean)  # reparameterised, so Eq. 21 has a gradient
         return torch.tanh(u) * self.scale + self.bias, self.log_prob(mean, log_std, u), mean, log_std
 
-    def act(self, obs, deterministic=False):
-        """One env action from a NumPy observation (no log-prob: not needed to act)."""
+    def act(self, obs, deterministic=False):  # one env action from a NumPy observation
         with torch.no_grad():
             mean, log_std = self.dist(torch.as_tensor(obs, dtype=torch.float32)[None])
             u = mean if deterministic else mean + log_std.exp() * torch.randn_like(mean)
             return (torch.tanh(u) * self.scale + self.bias)[0].numpy()
 
 
-class ReplayBuffer:
-    """One float32 row per transition, obs | action | reward | terminated | next_obs, so a batch
-    is one fancy-index. `terminated`, not `done`: truncated rows keep their bootstrap."""
-
-    def __init__(self, size, n_obs, n_act):
-        self.data = np.zeros((size, 2 * n_obs + n_act + 2), np.float32)
-        self.n_obs, self.n_act, self.pos, self.n = n_obs, n_act, 0, 0
-
-    def add(self, obs, action, reward, terminated, next_obs):
-        row, o, a = self.data[self.pos], self.n_obs, self.n_act
-        row[:o], row[o:o + a], row[o + a:o + a + 2], row[o + a + 2:] = obs, action, (reward, terminated), next_obs
-        self.pos, self.n = (self.pos + 1) % len(self.data), min(self.n + 1, len(self.data))
-
-    def sample(self, rng, batch_size):
-        b = torch.from_numpy(self.data[rng.integers(0, self.n, batch_size)])
-        o, a = self.n_obs, self.n_act
-        return b[:, :o], b[:, o:o + a], b[:, o + a], b[:, o + a + 1], b[:, o + a + 2:]
-
-
-def make_env(args, parser, render_mode=None):
-    kwargs = {k: getattr(args, k) for k in ENV_KWARGS if getattr(args, k) is not None}
+def make_env(args, render_mode=None):
+    """The env of --env-id, made with --max-episode-steps and --env-kwargs when given."""
     if args.env_id in ARM_IDS:
         import arm_env  # noqa: F401  (registers the arm ids)
-    elif kwargs:
-        parser.error(f"--{next(iter(kwargs)).replace('_', '-')} applies to the arm envs {ARM_IDS} only")
+    kwargs = json.loads(args.env_kwargs)
+    if args.max_episode_steps:
+        kwargs["max_episode_steps"] = args.max_episode_steps
     try:
         env = gym.make(args.env_id, render_mode=render_mode, **kwargs)
-    except (ValueError, gym.error.Error) as e:
-        parser.error(f"cannot make env {args.env_id!r}: {e}")
+    except (ValueError, TypeError, gym.error.Error) as e:  # the env's own message, e.g. an unknown argument
+        raise UserError(f"cannot make env {args.env_id!r}: {e}") from None
     if not isinstance(env.action_space, gym.spaces.Box):
-        parser.error(f"SAC needs a continuous (Box) action space; {args.env_id} has {env.action_space}")
+        raise UserError(f"sac_adg.py needs a continuous (Box) action space, {args.env_id} has {env.action_space}")
     return env
 
 
-def drop_second_set(nets, optimizer):
-    """gamma1 == gamma2: keep only critic set 1 (its first half of every stacked net: new
-    parameters sliced from the old, Adam moments too), so set 2 stops training and costs nothing."""
-    for plist in (plist for net in nets for plist in (net.weights, net.biases)):
-        for i, old in enumerate(plist):
-            plist[i] = new = nn.Parameter(old.data[:len(old) // 2].clone())
-            for group in optimizer.param_groups:
-                group["params"] = [new if p is old else p for p in group["params"]]
-            if old in optimizer.state:
-                optimizer.state[new] = {k: v[:len(old) // 2].clone() if v.dim() else v
-                                        for k, v in optimizer.state.pop(old).items()}
+# ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
+EPISODE_COLUMNS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
+UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean",
+                  "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
 
 
-EPISODE_COLS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
-UPDATE_COLS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean",
-               "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
+@dataclass
+class LoopState:
+    """Everything the training loop carries from one step to the next; a checkpoint saves it."""
+    gamma1: float
+    gamma2: float
+    np_rng: np.random.Generator  # warm-up actions and batch indices
+    obs: np.ndarray
+    replay: np.ndarray  # one float32 row per transition: obs | action | reward | terminated | next_obs
+    ep_return: float = 0.0  # of the episode in progress
+    ep_length: int = 0
+    ep_goal: bool = False
+    recent: deque = field(default_factory=lambda: deque(maxlen=100))  # (goal reached, paths) of the last episodes
+    delta_prev: float | None = None  # Eq. 13's delta_{t-1}
+    met_update: int | None = None  # the gradient step at which gamma1 met gamma2
+    met_step: int | None = None
+    update: int = 0
+    global_step: int = 0
+    wall_time: float = 0.0  # seconds spent training, over all sessions
 
 
-def train(args, parser):
-    mode = args.gamma if isinstance(args.gamma, str) else f"fixed{args.gamma:g}"
-    run_dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode}__s{args.seed}")
-    ckpt_path, ckpt = os.path.join(run_dir, "checkpoint.pt"), None
-    if args.resume and os.path.exists(ckpt_path):
-        ckpt = torch.load(ckpt_path, weights_only=False)  # our own pickle: load trusted files only
-        args = Args(**(ckpt["args"] | {k: getattr(args, k) for k in RESUME_OVERRIDES} | {"run_dir": run_dir}))
-    elif os.path.exists(os.path.join(run_dir, "episodes.csv")) and not args.resume:
-        parser.error(f"{run_dir} already holds a run: pass --resume to continue it or pick --run-dir")
-    os.makedirs(run_dir, exist_ok=True)
+class RunFolder:
+    """The run folder (args.json, episodes.csv, updates.csv, checkpoint.pt, final.json). RunFolder(args)
+    checks the arguments and finds the folder: a new run needs a fresh one; a resume loads the
+    checkpoint and its arguments but for RESUME_OVERRIDES (total_steps None keeps the run's own)."""
+
+    def __init__(self, args):
+        check_args(args)
+        gamma = parse_gamma(args.gamma)  # default folder <env>__<adaptive|increasing|fixed<gamma>>__s<seed>
+        mode = gamma if isinstance(gamma, str) else f"fixed{gamma!r}"
+        self.dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode}__s{args.seed}")
+        self.checkpoint, self.logs, path = None, {}, os.path.join(self.dir, "checkpoint.pt")
+        if not args.resume and os.path.exists(path):  # logs without a checkpoint: a run cut off, start over
+            raise UserError(f"{self.dir} already holds a run: pass --resume, or another --run-dir")
+        if args.resume and not os.path.isfile(path):
+            raise UserError(f"--resume: no checkpoint at {path}")
+        if args.resume:
+            self.checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+            if not isinstance(self.checkpoint, dict) or self.checkpoint.get("agent") != AGENT:
+                raise UserError(f"--resume: {path} is not a {AGENT}.py checkpoint")
+            args = Args(**{**self.checkpoint["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
+                                                         if getattr(args, k) is not None}})
+        self.args = dataclasses.replace(args, run_dir=self.dir)
+
+    def open_logs(self):
+        """Make the folder, write args.json (the arguments in force), open the logs, return their CSV
+        writers. A resume cuts each log back to its checkpoint size: its logs equal an unbroken run's."""
+        os.makedirs(self.dir, exist_ok=True)
+        with open(os.path.join(self.dir, "args.json"), "w") as f:
+            json.dump(dataclasses.asdict(self.args), f, indent=2)
+        with contextlib.suppress(FileNotFoundError):  # unfinished until the loop ends
+            os.remove(os.path.join(self.dir, "final.json"))
+        for name, columns in (("episodes", EPISODE_COLUMNS), ("updates", UPDATE_COLUMNS)):
+            file = self.logs[name] = open(os.path.join(self.dir, name + ".csv"), "r+" if self.checkpoint else "w",
+                                          newline="")
+            if self.checkpoint:
+                file.truncate(self.checkpoint["log_sizes"][name])
+                file.seek(self.checkpoint["log_sizes"][name])
+            else:
+                csv.writer(file).writerow(columns)
+        return csv.writer(self.logs["episodes"]), csv.writer(self.logs["updates"])
+
+    def flush_logs(self):
+        for file in self.logs.values():
+            file.flush()
+
+    def save_checkpoint(self, state, env, **parts):
+        """parts: the nets and the optimizer, each saved by its state_dict()."""
+        self.flush_logs()
+        path = os.path.join(self.dir, "checkpoint.pt")
+        torch.save({"agent": AGENT, "args": dataclasses.asdict(self.args), "state": vars(state),
+                    "log_sizes": {name: file.tell() for name, file in self.logs.items()},
+                    "torch_rng": torch.get_rng_state(), "env": pickle.dumps(env),  # mid-episode, np_random too
+                    **{name: part.state_dict() for name, part in parts.items()}}, path + ".tmp")
+        os.replace(path + ".tmp", path)  # a kill mid-save never leaves a broken checkpoint
+
+    def load_checkpoint(self, **parts):
+        """Resume: each part's state_dict and torch's RNG put back in place; returns (loop state, env)."""
+        for name, part in parts.items():
+            part.load_state_dict(self.checkpoint[name])
+        torch.set_rng_state(self.checkpoint["torch_rng"])
+        return LoopState(**self.checkpoint["state"]), pickle.loads(self.checkpoint["env"])
+
+    @contextlib.contextmanager
+    def stop_signals(self):
+        """Ctrl-C or SIGTERM: stop after the current step (yields the signals received); a second
+        one stops at once. The old handlers come back on exit."""
+        received = []
+        def on_signal(signum, frame):
+            if received:
+                raise KeyboardInterrupt
+            received.append(signum)
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield received
+        finally:
+            for s, handler in old.items():
+                signal.signal(s, handler)
+
+    def finish(self, state, stopped_by):
+        """Close the logs. A stopped run exits 128 + signal number (130 Ctrl-C, 143 SIGTERM); a
+        finished one writes final.json and returns it."""
+        for file in self.logs.values():
+            file.close()
+        if stopped_by:
+            print(f"interrupted: checkpoint at step {state.global_step} in {self.dir}; continue with --resume",
+                  file=sys.stderr)
+            raise SystemExit(128 + stopped_by[0])
+        final = {"total_steps": state.global_step, "updates": state.update, "gamma1": state.gamma1,
+                 "gamma2": state.gamma2, "met_update": state.met_update, "met_step": state.met_step,
+                 "wall_time_s": round(state.wall_time, 2)}
+        with open(os.path.join(self.dir, "final.json"), "w") as f:
+            json.dump(final, f, indent=2)
+        return final
+
+
+# ---- training: Algorithm A2 ---------------------------------------------------------------------
+def train(args):
+    """Algorithm A2 (adaptive), or SAC with a fixed or Eq. 23 discount; returns final.json's summary."""
+    run = RunFolder(args)
+    args, mode = run.args, parse_gamma(run.args.gamma)
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)  # random warm-up actions and batch indices
-
-    env = make_env(args, parser)
+    env = make_env(args)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
     low, high = env.action_space.low.astype(np.float32), env.action_space.high.astype(np.float32)
-    adaptive = args.gamma == "adaptive"
-    actor = Actor(n_obs, n_act, args.hidden, low, high)
-    n_q = 2 if args.twin_q else 1
-    qf = Critics((2 if adaptive else 1) * n_q, n_obs + n_act, args.hidden)   # Q_theta_i (n_q per set)
-    vf = Critics(2 if adaptive else 1, n_obs, args.hidden)           # V_psi_i
-    vf_target = copy.deepcopy(vf)                                    # V'_psi_i, Polyak-averaged
-    nets = dict(actor=actor, qf=qf, vf=vf, vf_target=vf_target)
-    # One Adam over all nets: the losses touch disjoint parameters, so one backward of their sum is
-    # SAC's simultaneous update of V, Q and pi at the cost of one (fused) optimizer call.
+    hidden = [int(h) for h in args.hidden.split(",")]
+    n_sets, n_q = (2 if mode == "adaptive" else 1), (2 if args.twin_q else 1)  # critic sets, Q nets per set
+    # A2 lines 1-2: the networks phi, psi_i, theta_i (one critic set per discount), then the discounts
+    actor = Actor(n_obs, n_act, hidden, low, high)
+    qf = Critics(n_sets * n_q, n_obs + n_act, hidden)  # Q_theta_i, n_q per set
+    vf = Critics(n_sets, n_obs, hidden)  # V_psi_i
+    vf_target = copy.deepcopy(vf)  # V'_psi_i, Polyak-averaged
+    nets = {"actor": actor, "qf": qf, "vf": vf, "vf_target": vf_target}
+    # One Adam over all nets: the losses touch disjoint parameters (Eq. 21 reads Q through detached
+    # weights), so one backward of their sum is SAC's simultaneous update at one fused optimizer call.
     optimizer = torch.optim.Adam([{"params": actor.parameters(), "lr": args.policy_lr},
                                   {"params": [*qf.parameters(), *vf.parameters()], "lr": args.q_lr}], fused=True)
-    rb = ReplayBuffer(args.buffer_size, n_obs, n_act)
-    gamma0 = args.gamma if isinstance(args.gamma, float) else args.gamma1_init
-    s = dict(global_step=0, update=0, gamma1=gamma0, gamma2=args.gamma2_init if adaptive else gamma0,
-             delta_prev=None, met_step=None, ep_return=0.0, ep_len=0, ep_goal=False, recent=[], wall_time=0.0)
-    if ckpt is not None:
-        s = ckpt["state"]
-        if adaptive and s["met_step"] is not None:
-            drop_second_set([qf, vf, vf_target], optimizer)
-        for key, net in nets.items():
-            net.load_state_dict(ckpt[key])
-        optimizer.load_state_dict(ckpt["optimizer"])
-        rb.n, rb.pos = len(ckpt["buffer"]), ckpt["buffer_pos"]
-        rb.data[:rb.n] = ckpt["buffer"]
-        torch.set_rng_state(ckpt["torch_rng"])
-        rng.bit_generator.state = ckpt["np_rng"]
-        env, obs = pickle.loads(ckpt["env"]), ckpt["obs"]  # the env mid-episode, its np_random included
-        for name in ("episodes.csv", "updates.csv"):  # drop rows logged after the checkpoint
-            with open(os.path.join(run_dir, name)) as f:
-                lines = f.readlines()
-            with open(os.path.join(run_dir, name), "w") as f:
-                f.writelines(lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= s["global_step"]])
+    if run.checkpoint:
+        state, env = run.load_checkpoint(**nets, optimizer=optimizer)
     else:
-        obs, _ = env.reset(seed=args.seed)
-    with open(os.path.join(run_dir, "args.json"), "w") as f:  # the arguments in force (a resume may extend)
-        json.dump(dataclasses.asdict(args), f, indent=1)
-    if os.path.exists(os.path.join(run_dir, "final.json")):
-        os.remove(os.path.join(run_dir, "final.json"))  # unfinished again until the loop ends
-    recent = deque(s["recent"], maxlen=100)  # (goal reached, paths, return) of the last 100 episodes
-    ep_log = open(os.path.join(run_dir, "episodes.csv"), "a" if ckpt else "w", newline="")
-    up_log = open(os.path.join(run_dir, "updates.csv"), "a" if ckpt else "w", newline="")
-    ep_csv, up_csv = csv.writer(ep_log), csv.writer(up_log)
-    if ckpt is None:
-        ep_csv.writerow(EPISODE_COLS), up_csv.writerow(UPDATE_COLS)
+        gamma1 = args.gamma1_init if mode in ("adaptive", "increasing") else mode
+        state = LoopState(gamma1=gamma1, gamma2=args.gamma2_init if mode == "adaptive" else gamma1,
+                          np_rng=np.random.default_rng(args.seed), obs=env.reset(seed=args.seed)[0],
+                          replay=np.zeros((args.buffer_size, 2 * n_obs + n_act + 2), np.float32))
+    episodes_csv, updates_csv = run.open_logs()
+    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:1 if state.met_update else n_sets])  # sets training
+    bar = tqdm(total=args.total_steps, initial=state.global_step, unit="step", disable=not args.progress,
+               mininterval=1.0)
+    t_start = t_log = t_checkpoint = time.monotonic()
+    step_log, wall_before = state.global_step, state.wall_time
+    with run.stop_signals() as stopped_by:
+        while state.global_step < args.total_steps and not stopped_by:
+            state.global_step = step = state.global_step + 1
+            # ---- A2 line 4: act, store the transition in the replay memory ----
+            warmup = step <= args.learning_starts  # uniform-random actions until the buffer has some
+            action = state.np_rng.uniform(low, high).astype(np.float32) if warmup else actor.act(state.obs)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            # the replay memory, row (step - 1) mod size; next_obs is the true final obs, also when truncated
+            transition = [state.obs, action, [reward, terminated], next_obs]
+            state.replay[(step - 1) % args.buffer_size] = np.concatenate(transition)
+            state.ep_return, state.ep_length = state.ep_return + float(reward), state.ep_length + 1
+            state.ep_goal = state.ep_goal or bool(info.get("goal_reached", False))
+            state.obs = next_obs
+            if terminated or truncated:
+                arm = "paths" in info  # other envs leave the arm columns empty
+                state.recent.append((state.ep_goal, info.get("paths", np.nan)))  # Table 3 and 4 measures
+                arm_columns = [int(state.ep_goal), int(info["collision"]), info["paths"]] if arm else ["", "", ""]
+                episodes_csv.writerow([step, f"{state.ep_return:.6g}", state.ep_length, *arm_columns])
+                run.flush_logs()
+                state.ep_return, state.ep_length, state.ep_goal = 0.0, 0, False
+                state.obs, _ = env.reset()
 
-    def save_checkpoint():
-        s["recent"], s["wall_time"] = list(recent), wall0 + time.monotonic() - t_start
-        state = {key: net.state_dict() for key, net in nets.items()} | dict(
-            args=dataclasses.asdict(args), state=s, optimizer=optimizer.state_dict(),
-            buffer=rb.data[:rb.n], buffer_pos=rb.pos, torch_rng=torch.get_rng_state(),
-            np_rng=rng.bit_generator.state, env=pickle.dumps(env), obs=obs)
-        torch.save(state, ckpt_path + ".tmp")
-        os.replace(ckpt_path + ".tmp", ckpt_path)  # a kill mid-save never leaves a broken checkpoint
-
-    stop = []  # Ctrl-C is acted on at the end of the step, so the checkpoint is a consistent state
-    old_handler = signal.signal(signal.SIGINT, lambda *a: signal.default_int_handler(*a) if stop else stop.append(1))
-    gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:len(vf.weights[0])])
-    t_start = t_log = t_ckpt = time.monotonic()
-    step_log, wall0 = s["global_step"], s["wall_time"]
-    bar = tqdm(total=args.total_steps, initial=s["global_step"], disable=args.no_progress, unit="step",
-               mininterval=1.0, dynamic_ncols=True)
-    while s["global_step"] < args.total_steps:
-        s["global_step"] = step = s["global_step"] + 1
-        action = rng.uniform(low, high).astype(np.float32) if step <= args.learning_starts else actor.act(obs)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        rb.add(obs, action, reward, terminated, next_obs)  # next_obs: the true final obs, also when truncated
-        s["ep_return"], s["ep_len"] = s["ep_return"] + float(reward), s["ep_len"] + 1
-        s["ep_goal"] = s["ep_goal"] or bool(info.get("goal_reached", False))
-        obs = next_obs
-        if terminated or truncated:
-            arm = "paths" in info  # other envs leave the arm columns empty
-            recent.append((s["ep_goal"] if arm else None, info.get("paths"), s["ep_return"]))
-            ep_csv.writerow([step, f"{s['ep_return']:.6g}", s["ep_len"], int(s["ep_goal"]) if arm else "",
-                             int(info["collision"]) if arm else "", info["paths"] if arm else ""])
-            ep_log.flush()
-            s["ep_return"], s["ep_len"], s["ep_goal"] = 0.0, 0, False
-            obs, _ = env.reset()
-
-        if step > args.learning_starts:
-            s["update"] += 1
-            k = len(gammas)  # critic sets still training: 2 until gamma1 meets gamma2
-            b_obs, b_act, b_rew, b_term, b_next = rb.sample(rng, args.batch_size)
-            a_pi, logp_pi, mean, log_std = actor.sample(b_obs)  # one sample serves Eq. 19 and Eq. 21
-            with torch.no_grad():
-                v_next = vf_target(b_next)
-            q = qf(torch.cat([b_obs, b_act], 1)).view(k, n_q, -1)  # set x twin x batch
-            # Departure from the paper's one Q_theta_i per set (--no-twin-q): as Haarnoja et al. 2018
-            # do, use the minimum of two Q nets wherever Q is used (V target, policy loss, A). With one
-            # Q net, Q here overshoots the largest possible return (3) and the arm learns far slower.
-            q_pi = qf(torch.cat([b_obs, a_pi], 1), detach=True).view(k, n_q, -1).min(1).values
-            v = vf(b_obs)
-            log_row = s["update"] % args.adapt_every == 0
-            if log_row:  # Algorithm A2 lines 5-12: judge the discounts before this step trains with them
+            if step > args.learning_starts:
+                state.update += 1
+                k = len(gammas)  # critic sets still training: 2 until gamma1 meets gamma2
+                rows = state.np_rng.integers(0, min(step, args.buffer_size), args.batch_size)  # uniform replay
+                batch = torch.from_numpy(state.replay[rows])
+                b_obs, b_act, b_rew, b_term, b_next = batch.split([n_obs, n_act, 1, 1, n_obs], dim=1)
+                b_rew, b_term = b_rew.squeeze(1), b_term.squeeze(1)
+                a_pi, logp_pi, mean, log_std = actor.sample(b_obs)  # one sample serves Eq. 19 and Eq. 21
                 with torch.no_grad():
-                    delta = (soft_q_target(b_rew, b_term, v_next[0], gammas[0]) - q[0]).pow(2).mean().item()
-                    logp_b = actor.log_prob(mean, log_std, action=b_act)  # log pi of the replay batch's actions
-                    adv_means = (q.min(1).values - args.alpha * logp_b - v).mean(1).tolist()  # Eq. 22
-                sigma = correction(s["delta_prev"], delta)  # Eq. 13
-                s["delta_prev"] = delta
-                if args.gamma == "increasing":
-                    s["gamma1"] = s["gamma2"] = increase_discount(s["gamma1"], args.gamma2_init)  # Eq. 23
-                elif adaptive and k == 2:
-                    s["gamma1"], s["gamma2"] = adapt_discounts(s["gamma1"], s["gamma2"], *adv_means, sigma, args.c)
-                gammas = torch.tensor([[s["gamma1"]], [s["gamma2"]]][:k])
-            q_target = soft_q_target(b_rew, b_term, v_next, gammas)           # Eq. 20
-            v_target = (q_pi - args.alpha * logp_pi).detach()                 # Eq. 19, a ~ pi
-            q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))
-            v_loss = 0.5 * (v - v_target).pow(2).mean(1)
-            policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()             # Eq. 21, Q_theta1 only
-            loss = q_loss.sum() + v_loss.sum() + policy_loss
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            with torch.no_grad():
-                torch._foreach_lerp_(list(vf_target.parameters()), list(vf.parameters()), args.tau)
+                    v_next = vf_target(b_next, k)
+                q = qf(torch.cat([b_obs, b_act], 1), k * n_q).view(k, n_q, -1)  # set x twin x batch
+                # Departure (--no-twin-q: the paper's one Q_theta_i per set): the minimum of two Q nets
+                # wherever Q is used, as Haarnoja et al. 2018; one Q overshoots on the arm (README).
+                q_pi = qf(torch.cat([b_obs, a_pi], 1), k * n_q, detach=True).view(k, n_q, -1).min(1).values
+                v = vf(b_obs, k)
+                adapt_now = state.update % args.adapt_every == 0  # once per "epoch" of the paper
+                if adapt_now:
+                    # ---- A2 line 5: A(gamma_i) = Q_theta_i - alpha log pi - V_psi_i on the batch (Eq. 22) ----
+                    with torch.no_grad():
+                        delta = (soft_q_target(b_rew, b_term, v_next[0], gammas[0]) - q[0]).pow(2).mean().item()
+                        logp_b = actor.log_prob(mean, log_std, action=b_act)  # log pi of the batch's actions
+                        adv_means = (q.min(1).values - args.alpha * logp_b - v).mean(1).tolist()
+                    # ---- A2 lines 6-12: move the discounts before this step trains with them ----
+                    sigma = correction(state.delta_prev, delta)  # Eq. 13
+                    state.delta_prev = delta
+                    if mode == "increasing":
+                        state.gamma1 = state.gamma2 = increase_discount(state.gamma1, args.gamma2_init)  # Eq. 23
+                    elif k == 2:
+                        state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2, *adv_means,
+                                                                     sigma, args.c)  # Eq. 12
+                    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k])
+                # ---- A2 lines 13-14: one gradient step of pi, Q_theta_i and V_psi_i ----
+                q_target = soft_q_target(b_rew, b_term, v_next, gammas)  # Eq. 20
+                v_target = (q_pi - args.alpha * logp_pi).detach()  # Eq. 19, a ~ pi
+                q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))
+                v_loss = 0.5 * (v - v_target).pow(2).mean(1)
+                policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()  # Eq. 21, Q_theta1 only
+                optimizer.zero_grad(set_to_none=True)
+                (q_loss.sum() + v_loss.sum() + policy_loss).backward()
+                optimizer.step()
+                with torch.no_grad():
+                    torch._foreach_lerp_(list(vf_target.parameters()), list(vf.parameters()), args.tau)
 
-            if log_row:
-                now = time.monotonic()
-                sps, t_log, step_log = (step - step_log) / max(now - t_log, 1e-9), now, step
-                ql, vl, two = q_loss.tolist(), v_loss.tolist(), k == 2
-                set2 = [f"{adv_means[1]:.6g}", f"{ql[1]:.6g}", f"{vl[1]:.6g}"] if two else ["", "", ""]
-                up_csv.writerow([step, s["update"], repr(s["gamma1"]), repr(s["gamma2"]), f"{sigma:.6g}",
-                                 f"{delta:.6g}", f"{adv_means[0]:.6g}", set2[0], f"{ql[0]:.6g}", set2[1],
-                                 f"{vl[0]:.6g}", set2[2], f"{policy_loss.item():.6g}", f"{sps:.1f}"])
-                up_log.flush()
-                if two and s["gamma1"] == s["gamma2"]:
-                    s["met_step"] = step
-                    drop_second_set([qf, vf, vf_target], optimizer)
-                    gammas = gammas[:1]
-                    tqdm.write(f"gamma1 met gamma2 at {s['gamma1']:.4f} (step {step}); set 2 stops training")
-                postfix = dict(sps=f"{sps:.0f}", gamma1=f"{s['gamma1']:.3f}")
-                if recent and recent[0][0] is not None:  # an arm env: Table 3 and Table 4 measures
-                    postfix["success"], postfix["paths"] = (f"{np.mean([e[i] for e in recent]):.2f}" for i in (0, 1))
-                bar.set_postfix(postfix, refresh=False)
-        bar.update(1)
-        if stop or time.monotonic() - t_ckpt > 60 * args.checkpoint_minutes:
-            save_checkpoint()
-            t_ckpt = time.monotonic()
-            if stop:
-                bar.close(), ep_log.close(), up_log.close()
-                print(f"interrupted at step {step}: checkpoint saved in {run_dir}; continue with --resume")
-                sys.exit(130)
-    bar.close(), ep_log.close(), up_log.close()
-    signal.signal(signal.SIGINT, old_handler)
-    save_checkpoint()
-    final = dict(total_steps=s["global_step"], gamma1=s["gamma1"], gamma2=s["gamma2"], met_step=s["met_step"],
-                 wall_time=round(s["wall_time"], 2), episodes=len(recent))
-    for key, i in (("success_ratio", 0), ("mean_paths", 1), ("mean_return", 2)):  # over the last 100 episodes
-        final[key] = float(np.mean([e[i] for e in recent])) if recent and recent[0][i] is not None else None
-    with open(os.path.join(run_dir, "final.json"), "w") as f:
-        json.dump(final, f, indent=1)
-    return final
-
-
-def play(args, parser):
-    """Render a few episodes of a checkpoint's deterministic policy (tanh of the mean) to a PNG
-    strip (6 frames per episode) and, with pillow (a matplotlib dependency), a GIF."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib import animation
-    if not os.path.isfile(args.play):
-        parser.error(f"no checkpoint at {args.play}")
-    ckpt = torch.load(args.play, weights_only=False)
-    saved = Args(**ckpt["args"])
-    env = make_env(saved, parser, render_mode="rgb_array")
-    actor = Actor(env.observation_space.shape[0], env.action_space.shape[0], saved.hidden, env.action_space.low,
-                  env.action_space.high)
-    actor.load_state_dict(ckpt["actor"])
-    episodes = []
-    for ep in range(args.play_episodes):
-        obs, _ = env.reset(seed=saved.seed + 10_000 + ep)
-        frames, done = [env.render()], False
-        while not done and len(frames) <= 300:  # a continuing episode runs for thousands of steps
-            obs, _, terminated, truncated, _ = env.step(actor.act(obs, deterministic=True))
-            frames.append(env.render())
-            done = terminated or truncated
-        episodes.append(frames)
-    out = os.path.join(os.path.dirname(os.path.abspath(args.play)), "play")
-    fig, axes = plt.subplots(len(episodes), 6, figsize=(12, 2 * len(episodes)), squeeze=False)
-    for row, frames in zip(axes, episodes):
-        for ax, i in zip(row, np.linspace(0, len(frames) - 1, 6).astype(int)):
-            ax.imshow(frames[i]), ax.set_axis_off(), ax.set_title(f"t={i}", fontsize=8)
-    fig.savefig(out + ".png", dpi=80, bbox_inches="tight")
-    written = [out + ".png"]
-    if animation.writers.is_available("pillow"):  # pillow comes with matplotlib
-        frames = [f for ep in episodes for f in ep][::-(-sum(map(len, episodes)) // 300)]  # <= 300 frames
-        fig, ax = plt.subplots(figsize=(3, 3))
-        image = ax.imshow(frames[0])
-        ax.set_axis_off()
-        anim = animation.FuncAnimation(fig, lambda i: [image.set_data(frames[i])], frames=len(frames))
-        anim.save(out + ".gif", writer=animation.PillowWriter(fps=20), dpi=60)
-        written.append(out + ".gif")
-    plt.close("all")
-    print("wrote", " and ".join(written))
-    return written
+                if adapt_now:  # ---- log (gamma1, gamma2: after this interval's step) ----
+                    now = time.monotonic()
+                    sps, t_log, step_log = (step - step_log) / max(now - t_log, 1e-9), now, step
+                    pad = [""] * (2 - k)  # set 2's columns stay empty while it does not train
+                    adv, ql, vl = adv_means + pad, q_loss.tolist() + pad, v_loss.tolist() + pad
+                    values = [sigma, delta, adv[0], adv[1], ql[0], ql[1], vl[0], vl[1], policy_loss.item()]
+                    updates_csv.writerow([step, state.update, repr(state.gamma1), repr(state.gamma2)]
+                                         + [v if v == "" else f"{v:.6g}" for v in values] + [f"{sps:.1f}"])
+                    run.flush_logs()
+                    if k == 2 and state.gamma1 == state.gamma2:  # met: set 2 is no longer computed or trained
+                        state.met_update, state.met_step = state.update, step
+                        gammas = gammas[:1]
+                        tqdm.write(f"gamma1 met gamma2 at {state.gamma1:.4f} (step {step}); set 2 stops training")
+                    goals, paths = zip(*state.recent) if state.recent else ([np.nan], [np.nan])
+                    bar.set_postfix(sps=f"{sps:.0f}", gamma1=f"{state.gamma1:.3f}", refresh=False,
+                                    success=f"{np.mean(goals):.2f}", paths=f"{np.mean(paths):.2f}")
+            bar.update(1)
+            if stopped_by or step == args.total_steps or time.monotonic() - t_checkpoint > 60 * args.checkpoint_minutes:
+                state.wall_time = wall_before + time.monotonic() - t_start
+                run.save_checkpoint(state, env, **nets, optimizer=optimizer)
+                t_checkpoint = time.monotonic()
+    bar.close()
+    env.close()
+    return run.finish(state, stopped_by)
 
 
 def main(argv=None):
-    parser = make_parser()
-    args = Args(**vars(parser.parse_args(argv)))
-    if args.play:
-        return play(args, parser)
-    counts = ("total_steps", "learning_starts", "batch_size", "buffer_size", "adapt_every", "hidden", "torch_threads")
-    for ok, what in [(min(getattr(args, k) for k in counts) >= 1, f"--{', --'.join(counts)} must be >= 1"),
-                     (0 < args.tau <= 1, "--tau must be in (0, 1]"),
-                     (args.c > 0 and args.alpha >= 0, "need --c > 0 and --alpha >= 0"),
-                     (0 < args.gamma1_init <= args.gamma2_init < 1, "need 0 < gamma1-init <= gamma2-init < 1")]:
-        if not ok:
-            parser.error(what.replace("_", "-"))
-    return train(args, parser)
+    args = parse_args(argv)
+    try:
+        return train(args)
+    except UserError as e:
+        print(f"{AGENT}.py: error: {e}", file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: stop at once, the last checkpoint stays
+        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -8,12 +8,12 @@ the two 20x10 images of Figure 6, and the reward is Table 1. Three layers, each 
 - `TetrisVectorEnv`: N boards advanced by one NumPy call per step, no Python loop over boards,
   tested to behave exactly like N `TetrisEnv`s (it is what `ppo_adg.py` trains on).
 
-    import gymnasium, tetris
-    env = gymnasium.make("Tetris-v0")
-    envs = gymnasium.make_vec("Tetris-v0", num_envs=256, vectorization_mode="vector_entry_point")
+    import gymnasium as gym, tetris
+    env = gym.make("Tetris-v0")
+    envs = gym.make_vec("Tetris-v0", num_envs=256, vectorization_mode="vector_entry_point")
 """
 
-import gymnasium
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
@@ -57,6 +57,22 @@ def _spawn_image(piece):
 SPAWN_IMAGES = np.stack([_spawn_image(p) for p in range(len(PIECES))])  # (7, 20, 10)
 
 
+def _as_int(value, name):
+    """`value` as a Python int, or ValueError: truncating 2.7 to 2 would hide a caller's bug.
+
+    Accepted: Python and NumPy integers, and integer arrays holding one value (Gymnasium's
+    `Discrete.sample()` gives np.int64, stable-baselines3 may pass a 0-d or 1-element array).
+    Rejected: floats, even integral ones like 3.0 (the rule is the dtype, not the value), and
+    bools (True is an int to Python, but never a meaningful index here).
+    """
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return int(value)
+    array = np.asarray(value)
+    if array.dtype.kind in "iu" and array.size == 1:
+        return int(array.reshape(()))
+    raise ValueError(f"{name} must be an integer, got {value!r}")
+
+
 def decode_action(action, piece):
     """Compound action -> (rotation, column) of the bounding box's leftmost column.
 
@@ -65,8 +81,9 @@ def decode_action(action, piece):
     reach the ten columns of a vertical I, so, as the SRS offsets do, its two vertical rotations
     cover different ranges: rotation 1 sits one column right of its slot (columns 1-9),
     rotation 3 on it (columns 0-8). Every action is legal and every placement is reachable.
+    `action` and `piece` must be integers (see `_as_int`: no floats, no bools).
     """
-    action, piece = int(action), int(piece)
+    action, piece = _as_int(action, "action"), _as_int(piece, "piece")
     if not 0 <= action < N_ACTIONS:
         raise ValueError(f"action must be in 0..{N_ACTIONS - 1}, got {action}")
     _check_piece(piece)
@@ -87,12 +104,14 @@ def place(board, piece, rotation, column):
     Returns `(board_after, lines_cleared, game_over)` and never mutates `board`. The piece falls
     straight down from above the board until a cell would overlap a block or the floor; full rows
     are cleared and the rows above move down. `game_over` is True when a block is left above the
-    20 visible rows after the clear (the stack has reached the top).
+    20 visible rows after the clear (the stack has reached the top). `piece`, `rotation` and
+    `column` must be integers (see `_as_int`: no floats, no bools).
     """
     board = np.asarray(board)
     if board.shape != (ROWS, COLS):
         raise ValueError(f"board must have shape ({ROWS}, {COLS}), got {board.shape}")
-    piece, rotation, column = int(piece), int(rotation), int(column)
+    piece = _as_int(piece, "piece")
+    rotation, column = _as_int(rotation, "rotation"), _as_int(column, "column")
     _check_piece(piece)
     if not 0 <= rotation < N_ROTATIONS:
         raise ValueError(f"rotation must be in 0..{N_ROTATIONS - 1}, got {rotation}")
@@ -141,7 +160,7 @@ def _check_randomizer(randomizer):
         raise ValueError(f"randomizer must be 'uniform' or 'bag', got {randomizer!r}")
 
 
-class TetrisEnv(gymnasium.Env):
+class TetrisEnv(gym.Env):
     """Tetris with compound actions: one step places one piece.
 
     ## Description
@@ -152,7 +171,9 @@ class TetrisEnv(gymnasium.Env):
     ## Action Space
     `Discrete(36)`: `action = 9 * rotation + slot`, see `decode_action` (rotation 0-3 clockwise
     from the SRS spawn orientation, slot 0-8 the left column of the piece, clamped at the wall;
-    the vertical I reaches all ten columns). Every action is legal in every state.
+    the vertical I reaches all ten columns). Every action is legal in every state. An action
+    must be an integer (Python or NumPy, or an integer array holding one value): a float, even
+    3.0, or a bool raises `ValueError` instead of being truncated.
 
     ## Observation Space
     `Box(0, 1, (2, 20, 10), uint8)`, row 0 at the top (Figure 6): channel 0 the stacked blocks
@@ -167,20 +188,27 @@ class TetrisEnv(gymnasium.Env):
     ## Episode End
     `terminated=True` (with reward -1) when the next piece cannot spawn or a placement leaves a
     block above the 20 visible rows. The env never truncates: a time limit belongs to a wrapper
-    (`gymnasium.make("Tetris-v0", max_episode_steps=...)`).
+    (`gym.make("Tetris-v0", max_episode_steps=...)`). Calling `step()` after the game is over
+    without `reset()` warns once, as gymnasium's CartPole does, and then plays on as usual.
+
+    ## Arguments
+    `TetrisEnv(render_mode=None, randomizer="uniform")`
+
+    * `render_mode=None`: or "ansi" (text board) or "rgb_array".
+    * `randomizer="uniform"`: every piece independent and equally likely, or "bag" (the 7-bag of
+      modern Tetris).
 
     ## Info
     `lines`: lines cleared by this step; `total_lines`: lines cleared so far this game.
-
-    ## Arguments
-    `render_mode`: None, "ansi" (text board) or "rgb_array". `randomizer`: "uniform" (default,
-    every piece independent and equally likely) or "bag" (the 7-bag of modern Tetris).
 
     ## State
     `board` (20x10 uint8, 1 = block) and `piece` (index into PIECES) can be read and set.
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    # None while the game runs, then the steps taken after it ended (CartPole's counter). A class
+    # attribute, so envs pickled before it existed (ppo_adg.py checkpoints) still step.
+    _steps_beyond_end = None
 
     def __init__(self, render_mode=None, randomizer="uniform"):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -201,16 +229,26 @@ class TetrisEnv(gymnasium.Env):
             self._queue = _PieceQueue(self.np_random, self.randomizer)
         self.board = np.zeros((ROWS, COLS), np.uint8)
         self.piece, self.total_lines = self._queue.next(), 0
+        self._steps_beyond_end = None
         return self._obs(), {"lines": 0, "total_lines": 0}
 
     def step(self, action):
         rotation, column = decode_action(action, self.piece)
+        if self._steps_beyond_end is not None:
+            if self._steps_beyond_end == 0:
+                gym.logger.warn(
+                    "You are calling 'step()' even though this environment has already returned "
+                    "terminated = True. You should always call 'reset()' once you receive "
+                    "'terminated = True' -- any further steps are undefined behavior.")
+            self._steps_beyond_end += 1
         self.board, lines, topped_out = place(self.board, self.piece, rotation, column)
         self.total_lines += lines
         self.piece = self._queue.next()
         cannot_spawn = bool((self.board & SPAWN_IMAGES[self.piece]).any())
         terminated = topped_out or cannot_spawn
         reward = GAME_OVER_REWARD if terminated else int(LINE_REWARD[lines])
+        if terminated and self._steps_beyond_end is None:
+            self._steps_beyond_end = 0
         return self._obs(), reward, terminated, False, {"lines": lines, "total_lines": self.total_lines}
 
     def render(self):
@@ -254,27 +292,33 @@ for _p in range(len(PIECES)):
 SPAWN_WINDOW = SPAWN_IMAGES[:, :2, 3:7].astype(bool)  # every spawn cell lies in rows 0-1, columns 3-6
 
 
-class TetrisVectorEnv(gymnasium.vector.VectorEnv):
+class TetrisVectorEnv(gym.vector.VectorEnv):
     """N independent Tetris boards stepped together with NumPy; autoreset in the same step.
 
-    Behaves exactly like `gymnasium.vector.SyncVectorEnv` over N `TetrisEnv`s with
+    Behaves exactly like `gym.vector.SyncVectorEnv` over N `TetrisEnv`s with
     `autoreset_mode=SAME_STEP`: `reset(seed=s)` seeds board i as `TetrisEnv().reset(seed=s + i)`;
     a board whose game ends returns the next game's first observation, and the last one of the
-    finished game is in `info["final_obs"]` (its info in `info["final_info"]`).
+    finished game is in `info["final_obs"]` (its info in `info["final_info"]`). `step` takes an
+    integer array of N actions; a float array (even of integral values) raises `ValueError`.
 
     Arguments: `num_envs`; `max_episode_steps` (None: never truncate; set by `make_vec` when the
-    id is registered or made with one); `randomizer` ("uniform" or "bag").
+    id is registered or made with one); `randomizer` ("uniform" or "bag"); `render_mode` (None,
+    "ansi" or "rgb_array": `render()` returns a tuple of every board's frame, as `SyncVectorEnv`
+    does with its envs' frames).
     """
 
-    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": ["ansi", "rgb_array"]}
 
-    def __init__(self, num_envs=1, max_episode_steps=None, randomizer="uniform"):
+    def __init__(self, num_envs=1, max_episode_steps=None, randomizer="uniform", render_mode=None):
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         _check_randomizer(randomizer)
         self.num_envs, self.max_episode_steps, self.randomizer = int(num_envs), max_episode_steps, randomizer
+        self.render_mode = render_mode
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.single_observation_space = spaces.Box(0, 1, (2, ROWS, COLS), np.uint8)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -290,11 +334,6 @@ class TetrisVectorEnv(gymnasium.vector.VectorEnv):
         self._queues = [None] * n
         self._queued = np.zeros((n, CHUNK), np.int64)  # a copy of every board's queue, for gathers
         self._pos = np.full(n, CHUNK, np.int64)
-
-    @property
-    def boards(self):
-        """The visible boards, (N, 20, 10) uint8."""
-        return self.grid[:, HIDDEN:HIDDEN + ROWS]
 
     def _draw(self, idx):
         """Next piece for boards `idx`: one gather; the Python loop runs once per CHUNK steps."""
@@ -335,7 +374,10 @@ class TetrisVectorEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         n, everyone = self.num_envs, np.arange(self.num_envs)
-        actions = np.asarray(actions, np.int64).reshape(n)
+        actions = np.asarray(actions)
+        if actions.dtype.kind not in "iu":  # as _as_int: truncating floats would hide a bug
+            raise ValueError(f"actions must be an integer array, got dtype {actions.dtype}: {actions}")
+        actions = actions.astype(np.int64, copy=False).reshape(n)
         if actions.min() < 0 or actions.max() >= N_ACTIONS:
             raise ValueError(f"actions must be in 0..{N_ACTIONS - 1}, got {actions}")
         p = self.piece
@@ -387,11 +429,18 @@ class TetrisVectorEnv(gymnasium.vector.VectorEnv):
             infos["total_lines"][ended] = 0
         return obs, rewards, terminated, truncated, infos
 
+    def render(self):
+        if self.render_mode is None:
+            return None
+        draw = render_ansi if self.render_mode == "ansi" else render_rgb
+        return tuple(draw(board, piece) for board, piece in zip(self.grid[:, HIDDEN:HIDDEN + ROWS], self.piece))
+
 
 def _register():
-    if "Tetris-v0" not in gymnasium.registry:
-        gymnasium.register("Tetris-v0", entry_point="tetris:TetrisEnv",
-                           vector_entry_point="tetris:TetrisVectorEnv")
+    """Register the id once: re-importing (or importlib.reload) must not raise."""
+    if "Tetris-v0" not in gym.registry:
+        gym.register(id="Tetris-v0", entry_point="tetris:TetrisEnv",
+                     vector_entry_point="tetris:TetrisVectorEnv")
 
 
 _register()

@@ -8,8 +8,8 @@ Both learners get the same network (separate actor and critic MLPs, tanh, same s
 length, number of envs, epochs, minibatch size and learning settings, one torch thread, CPU.
 SB3 runs on its usual DummyVecEnv of single envs and, for Tetris, also on the same batched
 TetrisVectorEnv that ppo_adg.py uses (through a small VecEnv adapter below), so the second ratio
-compares the learners alone. Adaptive "two critics" is --adapt-step 0 (gamma1 and gamma2 never
-meet, critic 2 trains throughout); "met" is --adapt-step 1 (they meet in the first update).
+compares the learners alone. Adaptive "two critics" is --c 1e-9 (gamma1 and gamma2 never
+meet, critic 2 trains throughout); "met" is --c 1 (they meet in the first update).
 Each figure is the best of --repeats runs (the machine is shared: best-of is the least noisy).
 """
 import argparse
@@ -32,11 +32,11 @@ SETTINGS = {
 }
 
 
-def run_ppo_adg(env_id, steps, gamma, adapt_step=0.01):
+def run_ppo_adg(env_id, steps, gamma, c=0.01):
     s = SETTINGS[env_id]
     with tempfile.TemporaryDirectory() as tmp:
-        args = ppo_adg.Args(gamma=gamma, env_id=env_id, total_steps=steps, adapt_step=adapt_step,
-                            run_dir=os.path.join(tmp, "run"), no_progress=True, **s)
+        args = ppo_adg.Args(gamma=gamma, env_id=env_id, total_steps=steps, c=c,
+                            run_dir=os.path.join(tmp, "run"), progress=False, **s)
         start = time.perf_counter()
         summary = ppo_adg.train(args)
         wall = time.perf_counter() - start
@@ -133,7 +133,7 @@ def main():
         if env_id.startswith("Tetris"):
             sb3["sb3_batched"] = lambda: run_sb3(env_id, args.steps, batched=True)
         ours = {"fixed": lambda: run_ppo_adg(env_id, args.steps, "0.99")[0],
-                "adaptive_two_critics": lambda: run_ppo_adg(env_id, args.steps, "adaptive", 0.0)[0],
+                "adaptive_two_critics": lambda: run_ppo_adg(env_id, args.steps, "adaptive", 1e-9)[0],
                 "adaptive_met": lambda: run_ppo_adg(env_id, args.steps, "adaptive", 1.0)[0]}
         best = {}
         for _ in range(args.repeats):  # interleaved, so a change in machine load hits all alike

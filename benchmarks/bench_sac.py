@@ -57,15 +57,41 @@ def steps_per_second(learning_starts, warmup):
     return (len(STAMPS) - 1 - first) / (STAMPS[-1] - STAMPS[first])
 
 
-def run_sac_adg(gamma, args, run_dir):
+class SeparateAdams:
+    """CleanRL's layout, for the comparison only: one plain (unfused) Adam per learning rate (policy;
+    Q and V) instead of sac_adg.py's single fused Adam over both groups."""
+
+    def __init__(self, groups, fused=False):
+        self.optimizers = [ADAM([{"params": list(g["params"]), "lr": g["lr"]}]) for g in groups]
+
+    def zero_grad(self, set_to_none=True):
+        for optimizer in self.optimizers:
+            optimizer.zero_grad(set_to_none=set_to_none)
+
+    def step(self):
+        for optimizer in self.optimizers:
+            optimizer.step()
+
+    def state_dict(self):
+        return [optimizer.state_dict() for optimizer in self.optimizers]
+
+
+ADAM = torch.optim.Adam
+
+
+def run_sac_adg(gamma, args, run_dir, separate_adams=False):
     STAMPS.clear()
     argv = ["--gamma", gamma, "--seed", "0", "--env-id", "Timed-v0", "--total-steps",
             str(args.learning_starts + args.warmup + args.steps), "--learning-starts", str(args.learning_starts),
-            "--hidden", str(args.hidden), "--batch-size", str(args.batch_size), "--run-dir", run_dir,
+            "--hidden", args.hidden, "--batch-size", str(args.batch_size), "--run-dir", run_dir,
             "--torch-threads", "1", "--no-progress", "--checkpoint-minutes", "1e9"]
     if gamma == "adaptive":
         argv += ["--c", "1e-9"]  # keep both critic sets training for the whole timed window
-    final = sac_adg.main(argv)
+    torch.optim.Adam = SeparateAdams if separate_adams else ADAM
+    try:
+        final = sac_adg.main(argv)
+    finally:
+        torch.optim.Adam = ADAM
     assert gamma != "adaptive" or final["met_step"] is None
     return steps_per_second(args.learning_starts, args.warmup)
 
@@ -77,7 +103,7 @@ def run_sb3(args):
     torch.set_num_threads(1)
     model = SAC("MlpPolicy", gym.make("Timed-v0"), learning_rate=3e-4, buffer_size=100_000,
                 learning_starts=args.learning_starts, batch_size=args.batch_size, tau=0.005, gamma=0.98,
-                train_freq=1, gradient_steps=1, ent_coef=sac_adg.Args.alpha, policy_kwargs=dict(net_arch=[args.hidden] * 2),
+                train_freq=1, gradient_steps=1, ent_coef=sac_adg.Args.alpha, policy_kwargs=dict(net_arch=[int(h) for h in args.hidden.split(",")]),
                 device="cpu", seed=0, verbose=0)
     model.learn(total_timesteps=args.learning_starts + args.warmup + args.steps, progress_bar=False)
     return steps_per_second(args.learning_starts, args.warmup)
@@ -89,12 +115,14 @@ def main():
     p.add_argument("--steps", type=int, default=3000, help="timed steps per run")
     p.add_argument("--warmup", type=int, default=200, help="untimed gradient steps after learning starts")
     p.add_argument("--learning-starts", type=int, default=500)
-    p.add_argument("--hidden", type=int, default=sac_adg.Args.hidden, help="units per hidden layer (2 layers)")
+    p.add_argument("--hidden", default=sac_adg.Args.hidden, help="hidden layer sizes, comma-separated")
     p.add_argument("--batch-size", type=int, default=sac_adg.Args.batch_size)
     p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the median is reported")
     args = p.parse_args()
-    if min(args.steps, args.warmup + 1, args.learning_starts, args.hidden, args.batch_size, args.repeats) < 1:
-        p.error("--steps, --learning-starts, --hidden, --batch-size and --repeats must be >= 1, --warmup >= 0")
+    if min(args.steps, args.warmup + 1, args.learning_starts, args.batch_size, args.repeats) < 1:
+        p.error("--steps, --learning-starts, --batch-size and --repeats must be >= 1, --warmup >= 0")
+    if not all(h.strip().isdigit() and int(h) > 0 for h in args.hidden.split(",")):
+        p.error("--hidden must be comma-separated positive integers like 128,128")
     if args.env_id in sac_adg.ARM_IDS:
         import arm_env  # noqa: F401
     try:
@@ -107,25 +135,26 @@ def main():
 
     agents = {"sac_adg.py fixed (gamma 0.98)": lambda d: run_sac_adg("0.98", args, d),
               "sac_adg.py adaptive (2 critic sets)": lambda d: run_sac_adg("adaptive", args, d),
+              "sac_adg.py fixed, separate Adams (CleanRL)": lambda d: run_sac_adg("0.98", args, d, True),
               f"SB3 SAC {stable_baselines3.__version__}": lambda d: run_sb3(args)}
     results = {name: [] for name in agents}
     with tempfile.TemporaryDirectory() as tmp:
         names = list(agents)
         for rep in range(args.repeats):
-            for name in names[rep % 3:] + names[:rep % 3]:
+            for name in names[rep % len(names):] + names[:rep % len(names)]:
                 results[name].append(agents[name](os.path.join(tmp, f"{names.index(name)}_{rep}")))
                 print(f"  repeat {rep + 1}/{args.repeats}  {name}: {results[name][-1]:.0f} steps/s",
                       file=sys.stderr)
     sb3 = results[f"SB3 SAC {stable_baselines3.__version__}"]
-    targets = ["≥ 1.2", "≥ 0.7", "1"]
-    print(f"\n{args.env_id}, 2×{args.hidden} MLPs, batch {args.batch_size}, 1 torch thread, {args.steps} timed steps "
+    targets = ["≥ 1.2", "≥ 0.7", "", "1"]
+    print(f"\n{args.env_id}, {args.hidden} MLPs, batch {args.batch_size}, 1 torch thread, {args.steps} timed steps "
           f"after {args.learning_starts} random + {args.warmup} warm-up steps, median of {args.repeats} "
           f"interleaved runs; {time.strftime('%Y-%m-%d')}, {cpu_name()}, "
           f"{os.cpu_count()} cores, torch {torch.__version__}, numpy {np.__version__}\n")
     print("| agent | nets trained per step | steps/s (median) | all runs | ratio vs SB3 (median) | target |")
     print("|---|---|---|---|---|---|")
     nets = ["policy, twin Q, V (+ V target)", "policy, 2 × (twin Q, V) (+ 2 V targets)",
-            "policy, twin Q (+ 2 Q targets)"]
+            "policy, twin Q, V (+ V target)", "policy, twin Q (+ 2 Q targets)"]
     for (name, values), net, target in zip(results.items(), nets, targets):
         ratio = statistics.median(v / b for v, b in zip(values, sb3))
         print(f"| {name} | {net} | {statistics.median(values):.0f} | {', '.join(f'{v:.0f}' for v in values)} | "

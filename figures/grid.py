@@ -42,7 +42,8 @@ LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris ru
 
 
 def mode_name(gamma):
-    return gamma if gamma in ("adaptive", "increasing") else f"fixed{float(gamma):g}"
+    """The agents' folder name for a setting: adaptive, increasing or fixed<gamma>."""
+    return gamma if gamma in ("adaptive", "increasing") else f"fixed{float(gamma)!r}"
 
 
 def rel(path):

@@ -3,8 +3,8 @@
     python figures/make_figures.py [--data figures/data] [--out figures]
 
 Reads `DATA/<task>/<run>/{episodes,updates}.csv[.gz]` for the three tasks (folders `tetris`,
-`arm_episodic`, `arm_continuing`; a run folder is named like the agents' run folders,
-`[<env>__]<mode>__s<seed>` with mode `adaptive`, `increasing` or `fixed<gamma>`) and writes:
+`arm_episodic`, `arm_continuing`; each run's setting and seed come from its `args.json`, so folder
+names do not matter) and writes:
 
 - fig02_toy_continuing.png, fig03_toy_uncertain.png: the paper's toy examples, exact formulas;
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
@@ -18,7 +18,6 @@ import argparse
 import csv
 import gzip
 import json
-import re
 from pathlib import Path
 
 import matplotlib
@@ -28,7 +27,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-RUN_NAME = re.compile(r"(?:.*__)?(?P<mode>adaptive|increasing|fixed[0-9.]+)__s(?P<seed>\d+)$")
 LAST_FRACTION = 0.1  # "average" rows of Tables 2 and 4 cover each run's last 10% of episodes
 
 # The paper's numbers, to print beside ours (Tables 2-4; keys are our settings).
@@ -141,15 +139,21 @@ def load_task(folder):
     folder under `folder`."""
     runs, unfinished = {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
-        m = RUN_NAME.match(run.name)
         logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
                 for name in ("episodes.csv", "updates.csv")]
-        if m and all(logs):
+        if (run / "args.json").exists() and all(logs):
+            setting, seed = run_setting(json.loads((run / "args.json").read_text()))
             episodes, updates = read_csv(logs[0]), read_csv(logs[1])
             if episodes and updates:
-                runs.setdefault(m["mode"], {})[int(m["seed"])] = (episodes, updates)
-                unfinished[m["mode"]] = unfinished.get(m["mode"], 0) + (not (run / "final.json").exists())
+                runs.setdefault(setting, {})[seed] = (episodes, updates)
+                unfinished[setting] = unfinished.get(setting, 0) + (not (run / "final.json").exists())
     return runs, unfinished
+
+
+def run_setting(args):
+    """(setting, seed) of a run from its args.json: setting 'adaptive', 'increasing' or 'fixed<gamma>'."""
+    gamma = args["gamma"]
+    return (gamma if gamma in ("adaptive", "increasing") else f"fixed{float(gamma)!r}"), int(args["seed"])
 
 
 def setting_order(setting):

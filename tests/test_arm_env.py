@@ -6,11 +6,13 @@ import pathlib
 import pickle
 import subprocess
 import sys
+import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from gymnasium.wrappers import TimeLimit
 
 import arm_env
 from arm_env import ArmEnv
@@ -30,7 +32,9 @@ def test_check_env_both_modes(env_id):
 def test_registered_ids_and_reimport(env_id, mode):
     env = gym.make(env_id)
     assert env.unwrapped.mode == mode
-    assert env.spec.max_episode_steps is None  # the env truncates itself, no TimeLimit wrapper
+    # gymnasium's TimeLimit truncates at the default; the env's own limit is off
+    assert env.spec.max_episode_steps == arm_env.DEFAULT_MAX_STEPS[mode]
+    assert isinstance(env, TimeLimit) and env.unwrapped.max_episode_steps == 0
     obs, _ = env.reset(seed=3)
     direct, _ = ArmEnv(mode=mode).reset(seed=3)
     np.testing.assert_array_equal(obs, direct)
@@ -197,6 +201,125 @@ def test_default_time_limits():
     assert ArmEnv(mode="continuing").max_episode_steps == 5000
 
 
+def steps_until_truncated(env, limit=20_000):
+    """Step with the arm held far from the goal, in a world without obstacles, so nothing but a
+    time limit can end the episode; return the step that truncated (None: none within `limit`)."""
+    env.reset(seed=0)
+    arm = env.unwrapped
+    for t in range(1, limit + 1):
+        arm.q, arm.q_goal = [-3.0, -3.0], [3.0, 3.0]
+        _, _, terminated, truncated, _ = env.step(np.zeros(2, dtype=np.float32))
+        assert not terminated
+        if truncated:
+            return t
+    return None
+
+
+@pytest.mark.parametrize("env_id,limit", [("PlanarArm-v0", 500), ("PlanarArm-v0", 30),
+                                          ("PlanarArmContinuing-v0", 7000),
+                                          ("PlanarArmContinuing-v0", 50)])
+def test_gym_make_honours_max_episode_steps(env_id, limit):
+    # larger and smaller than the defaults (100 / 5000): the env's own limit must not cut first
+    env = gym.make(env_id, max_episode_steps=limit, obstacles=())
+    assert steps_until_truncated(env) == limit
+
+
+@pytest.mark.parametrize("env_id,mode", [("PlanarArm-v0", "episodic"),
+                                         ("PlanarArmContinuing-v0", "continuing")])
+def test_default_limits_through_make_and_direct(env_id, mode):
+    assert steps_until_truncated(gym.make(env_id, obstacles=())) == {"episodic": 100,
+                                                                     "continuing": 5000}[mode]
+    assert steps_until_truncated(ArmEnv(mode=mode, obstacles=())) == {"episodic": 100,
+                                                                      "continuing": 5000}[mode]
+    # max_episode_steps=0: no limit of the env's own (-1 tells gym.make to add no TimeLimit)
+    assert steps_until_truncated(ArmEnv(mode=mode, obstacles=(), max_episode_steps=0), 6000) is None
+    assert steps_until_truncated(gym.make(env_id, max_episode_steps=-1, obstacles=()), 6000) is None
+
+
+def test_made_env_with_time_limit_pickles_and_continues_identically():
+    # sac_adg.py checkpoints pickle the whole made env, TimeLimit included
+    env = gym.make("PlanarArmContinuing-v0", max_episode_steps=40)
+    env.reset(seed=5)
+    action = np.array([0.3, -0.7], dtype=np.float32)
+    for _ in range(20):
+        env.step(action)
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(25):
+        ra, rb = env.step(action), clone.step(action)
+        np.testing.assert_array_equal(ra[0], rb[0])
+        assert ra[1:5] == rb[1:5]
+        if ra[2] or ra[3]:
+            break
+    assert ra[2] or ra[3]  # the clone kept the TimeLimit's count (or both collided alike)
+
+
+@pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], np.array([-np.inf, 0.5], np.float32)])
+def test_nan_or_infinite_action_raises_before_any_draw(bad):
+    env = ArmEnv()
+    env.reset(seed=0)
+    q, rng_state = env.q, env.np_random.bit_generator.state
+    with pytest.raises(ValueError, match="action must be 2 finite numbers"):
+        env.step(bad)
+    assert env.np_random.bit_generator.state == rng_state  # no noise was drawn
+    np.testing.assert_array_equal(env.q, q)
+    env.step(np.zeros(2, dtype=np.float32))  # the env is still usable
+
+
+@pytest.mark.parametrize("bad", [np.zeros(3), [0.1], [], 0.5, ["a", "b"], [1 + 2j, 0]])
+def test_wrong_shaped_or_non_numeric_action_raises(bad):
+    env = ArmEnv()
+    env.reset(seed=0)
+    rng_state = env.np_random.bit_generator.state
+    with pytest.raises(ValueError, match="action must be 2 finite numbers"):
+        env.step(bad)
+    assert env.np_random.bit_generator.state == rng_state
+
+
+def test_actions_holding_n_links_numbers_keep_working():
+    # what step accepted before its checks (NumPy reshapes them), so it must still accept
+    results = []
+    for action in ([0.3, -0.2], np.array([[0.3, -0.2]]), np.array([[0.3], [-0.2]]), (0.3, -0.2)):
+        env = ArmEnv()
+        env.reset(seed=0)
+        results.append(env.step(action))
+    for r in results[1:]:
+        np.testing.assert_array_equal(r[0], results[0][0])
+        assert r[1:] == results[0][1:]
+
+
+def _ended_by(how):
+    env = ArmEnv(obstacles=ONE_BLOCK, noise_std=0.0, max_episode_steps=3)
+    env.reset(seed=0)
+    if how == "terminated":
+        env.q, env.q_goal = [0.0, 0.1], [2.0, 2.0]  # through the circle: a collision
+        assert env.step(np.zeros(2, dtype=np.float32))[2]
+    else:
+        for _ in range(3):
+            env.q, env.q_goal = [np.pi / 2, 0.0], [-2.0, -2.0]  # clear of the circle, goal far
+            _, _, terminated, truncated, _ = env.step(np.zeros(2, dtype=np.float32))
+        assert truncated and not terminated
+    return env
+
+
+@pytest.mark.parametrize("how", ["terminated", "truncated"])
+def test_step_after_the_end_warns_once_then_steps_as_before(how):
+    env = _ended_by(how)
+    twin = pickle.loads(pickle.dumps(env))
+    twin._steps_beyond_end = None  # the same state, but not known to have ended: no warning
+    action = np.array([0.5, -0.5], dtype=np.float32)
+    with pytest.warns(UserWarning, match="already returned terminated = True or truncated = True"):
+        result = env.step(action)
+    expected = twin.step(action)
+    np.testing.assert_array_equal(result[0], expected[0])
+    assert result[1:] == expected[1:]  # the warning changes nothing else
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # once per episode, as CartPole
+        env.step(action)
+        env.reset()
+        env.q, env.q_goal = [np.pi / 2, 0.0], [-2.0, -2.0]
+        env.step(action)  # reset cleared the end: no warning
+
+
 def test_reimport_does_not_raise():
     # in a fresh interpreter: reloading here would swap arm_env.ArmEnv under the other tests
     code = "import importlib, arm_env; importlib.reload(arm_env); import arm_env; print('ok')"
@@ -230,13 +353,16 @@ def test_pickle_round_trip_continues_identically():
     env = ArmEnv(mode="continuing")
     env.reset(seed=5)
     for _ in range(20):
-        env.step(env.action_space.sample())
+        if any(env.step(env.action_space.sample())[2:4]):
+            env.reset()
     clone = pickle.loads(pickle.dumps(env))
     action = np.array([0.3, -0.7], dtype=np.float32)
     for _ in range(20):
         ra, rb = env.step(action), clone.step(action)
         np.testing.assert_array_equal(ra[0], rb[0])
         assert ra[1:4] == rb[1:4]
+        if ra[2] or ra[3]:
+            break
     assert clone.collides(clone.q) == env.collides(env.q)
 
 
@@ -274,7 +400,8 @@ def test_render_rgb_array_shows_arm_goal_and_obstacles():
     (dict(noise_std=-0.01), "noise_std"), (dict(n_links=0), "n_links"),
     (dict(n_links=1.5), "n_links"), (dict(mode="forever"), "mode"),
     (dict(collision_penalty=-1.0), "collision_penalty"),
-    (dict(max_episode_steps=0), "max_episode_steps"), (dict(render_mode="human"), "render_mode"),
+    (dict(max_episode_steps=-1), "max_episode_steps"), (dict(max_episode_steps=2.5), "max_episode_steps"),
+    (dict(render_mode="human"), "render_mode"),
     (dict(max_goal_distance=0.5), "max_goal_distance"), (dict(link_lengths=[1.0]), "link_lengths"),
     (dict(obstacles=[("triangle", 0, 0, 1)]), "obstacle"),
     (dict(obstacles=[("circle", 0, 0, -1)]), "obstacle"), (dict(obstacles=[3]), "obstacle"),

@@ -1,40 +1,47 @@
+"""Tests of figures/make_figures.py: every figure and table from fake logs written with the agents'
+own column lists, from real tiny runs of both agents, and the toy examples' closed forms."""
 import csv
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "figures"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
 import make_figures as mf  # noqa: E402
+import ppo_adg  # noqa: E402
+import sac_adg  # noqa: E402
 
-EPISODE_COLUMNS = {
-    "tetris": ["global_step", "episode_return", "lines", "length"],
-    "arm_episodic": ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"],
-    "arm_continuing": ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"],
-}
-UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean", "sps"]
+AGENT = {"tetris": ppo_adg, "arm_episodic": sac_adg, "arm_continuing": sac_adg}  # the agent of each task
 
 
 def write_csv(path, columns, rows):
+    """rows: dicts by column name; a name the agent does not log is an error, a missing one empty."""
     with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
+        w = csv.DictWriter(f, fieldnames=columns, restval="")
+        w.writeheader()
         w.writerows(rows)
 
 
 def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
     run = folder / task / f"Env-v0__{mode}__s{seed}"
     run.mkdir(parents=True)
+    agent = AGENT[task]
+    gamma = mode if mode in ("adaptive", "increasing") else mode[5:]
+    (run / "args.json").write_text(json.dumps({**vars(agent.Args()), "gamma": gamma, "seed": seed}))
     rows = []
     for i in range(episodes):
         measure = int(rng.integers(0, 5 + i // 30))
         reached = int(rng.random() < 0.5)
         if task == "tetris":
-            rows.append([10 * i, measure, measure, 20])
+            rows.append({"global_step": 10 * i, "episode_return": measure, "lines": measure, "length": 20})
         else:
-            rows.append([10 * i, reached, 50, reached, 1 - reached, measure if task == "arm_continuing" else reached])
-    write_csv(run / "episodes.csv", EPISODE_COLUMNS[task], rows)
+            rows.append({"global_step": 10 * i, "episode_return": reached, "length": 50, "goal_reached": reached,
+                         "collision": 1 - reached, "paths": measure if task == "arm_continuing" else reached})
+    write_csv(run / "episodes.csv", agent.EPISODE_COLUMNS, rows)
     g1, g2, ups = 0.5, 0.99, []
     for u in range(updates):
         fixed = float(mode[5:]) if mode.startswith("fixed") else None
@@ -44,8 +51,10 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
             g1 = g2 = min(1 - 0.98 * (1 - g1), 0.99)
         else:
             g1 = g2 = fixed
-        ups.append([100 * u, u, g1, g2, 1.0, 0.5, 0.1, "" if mode != "adaptive" else 0.2, 1000])
-    write_csv(run / "updates.csv", UPDATE_COLUMNS, ups)
+        ups.append({"global_step": 100 * u, "update": u, "gamma1": g1, "gamma2": g2, "sigma": 1.0, "delta": 0.5,
+                    "adv1_mean": 0.1 if mode == "adaptive" else "", "adv2_mean": 0.2 if mode == "adaptive" else "",
+                    "sps": 1000})
+    write_csv(run / "updates.csv", agent.UPDATE_COLUMNS, ups)
     if seed == 1:
         (run / "final.json").write_text("{}")
 
@@ -69,6 +78,33 @@ def test_make_figures_writes_every_file(tmp_path):
         assert heading in tables
     assert "| adaptive (2 seeds, 1 unfinished) |" in tables and "0.7214" in tables
     assert "| γ = 0.85 (2 seeds, 1 unfinished) |" in tables
+    assert "| increasing (2 seeds, 1 unfinished) |" in tables and "| γ = 0.98 (2 seeds, 1 unfinished) |" in tables
+
+
+def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
+    """Tiny real runs in-process (a Tetris run of ppo_adg.py, an episodic and a continuing arm run of
+    sac_adg.py): make_figures reads their logs and args.json as they are written."""
+    data = tmp_path / "data"
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    try:
+        ppo_adg.train(ppo_adg.Args(env_id="Tetris-v0", num_envs=16, num_steps=32, hidden="16", total_steps=1024,
+                                   run_dir=str(data / "tetris" / "run"), progress=False))
+        for task, env_id, limit in (("arm_episodic", "PlanarArm-v0", None),
+                                    ("arm_continuing", "PlanarArmContinuing-v0", 50)):
+            sac_adg.train(sac_adg.Args(gamma="0.9", env_id=env_id, max_episode_steps=limit, total_steps=300,
+                                       learning_starts=100, adapt_every=25, hidden="16", batch_size=32,
+                                       buffer_size=1000, run_dir=str(data / task / "run"), progress=False))
+    finally:
+        torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
+    out = tmp_path / "out"
+    mf.main(["--data", str(data), "--out", str(out)])
+    for fig, _, gamma_fig, _ in mf.TASKS.values():
+        assert (out / fig).stat().st_size > 1000 and (out / gamma_fig).stat().st_size > 1000, fig
+    tables = (out / "tables.md").read_text()
+    assert "| adaptive (1 seed) |" in tables  # Tetris
+    assert tables.count("| γ = 0.9 (1 seed) |") == 2  # both arm tasks
+    assert "unfinished" not in tables
 
 
 def test_bootstrap_ci_covers_the_mean_and_shrinks_with_more_seeds():

@@ -1,5 +1,6 @@
-"""Tests of ppo_adg.py: the four equation functions by hand, a critic check, CLI smoke runs,
-determinism and resume. Learning checks (CartPole solved, Tetris beats random) are marked slow."""
+"""Tests of ppo_adg.py: the four equation functions by hand, a critic check, the critics' roles,
+bad inputs, CLI smoke runs, determinism, Ctrl-C / SIGTERM and resume. Learning checks (CartPole
+solved, Tetris beats random) are marked slow."""
 import csv
 import json
 import math
@@ -17,24 +18,32 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import ppo_adg  # noqa: E402
+import sac_adg  # noqa: E402
 from ppo_adg import adapt_discounts, advantages, correction, increase_discount  # noqa: E402
 
 CARTPOLE = ["--env-id", "CartPole-v1", "--num-envs", "4", "--num-steps", "128", "--hidden", "32,32"]
 TETRIS = ["--env-id", "Tetris-v0", "--num-envs", "16", "--num-steps", "32", "--hidden", "32,32"]
+SHORT = 3072  # 6 updates of CARTPOLE
+REF = 16384  # 32 updates: the reference of the signal tests, long enough to be interrupted midway
+FINAL_KEYS = {"total_steps", "updates", "gamma1", "gamma2", "met_update", "met_step", "wall_time_s"}
 
 
-def run_cli(*args, check=True):
+def run_cli(*args, check=True, timeout=300):
     proc = subprocess.run([sys.executable, str(ROOT / "ppo_adg.py"), *args, "--no-progress"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=timeout)
     if check:
         assert proc.returncode == 0, proc.stderr
     return proc
 
 
+def start(*args, script="ppo_adg.py"):
+    return subprocess.Popen([sys.executable, str(ROOT / script), *args, "--no-progress"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
 def run_many(*arg_lists):
     """Several CLI runs side by side (the machine has 2 cores; most of a short run is start-up)."""
-    procs = [subprocess.Popen([sys.executable, str(ROOT / "ppo_adg.py"), *args, "--no-progress"], cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for args in arg_lists]
+    procs = [start(*args) for args in arg_lists]
     for proc in procs:
         _, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, err
@@ -54,14 +63,42 @@ def assert_same_logs(dir_a, dir_b):
     assert without_sps(read_csv(dir_a / "updates.csv")) == without_sps(read_csv(dir_b / "updates.csv"))
 
 
+def snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).iterdir())}
+
+
+def assert_one_line_error(capsys, argv, *words, main=ppo_adg.main, prefix="ppo_adg.py: error: "):
+    """main(argv) exits 2 with exactly one stderr line that starts with prefix and names words."""
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith(prefix), err
+    for word in words:
+        assert word in lines[0], (word, err)
+    return lines[0]
+
+
+def tiny_ppo(run_dir, **kw):
+    """A one-update CartPole run in-process (a second or so)."""
+    args = dict(env_id="CartPole-v1", num_envs=4, num_steps=128, hidden="16", total_steps=512,
+                run_dir=str(run_dir), progress=False)
+    return ppo_adg.train(ppo_adg.Args(**{**args, **kw}))
+
+
 @pytest.fixture(scope="module")
 def cartpole_runs(tmp_path_factory):
     """One short CLI run per mode, shared by the smoke, determinism and resume tests."""
     root = tmp_path_factory.mktemp("cartpole")
-    specs = {"0.9": ["--gamma", "0.9"], "increasing": ["--gamma", "increasing"], "adaptive": ["--gamma", "adaptive"],
-             "adaptive_again": ["--gamma", "adaptive"], "met": ["--gamma", "adaptive", "--adapt-step", "0.3"]}
+    specs = {"0.9": ["--gamma", "0.9", "--total-steps", str(SHORT)],
+             "increasing": ["--gamma", "increasing", "--total-steps", str(SHORT)],
+             "adaptive": ["--gamma", "adaptive", "--total-steps", str(REF)],
+             "adaptive_again": ["--gamma", "adaptive", "--total-steps", str(REF)],
+             "met": ["--gamma", "adaptive", "--c", "0.3", "--total-steps", str(SHORT)]}
     runs = {name: root / name for name in specs}
-    run_many(*[[*CARTPOLE, *spec, "--total-steps", "3072", "--run-dir", str(runs[name])] for name, spec in specs.items()])
+    run_many(*[[*CARTPOLE, *spec, "--run-dir", str(runs[name])] for name, spec in specs.items()])
     return runs
 
 
@@ -162,61 +199,219 @@ class ConstantReward(gym.Env):
         return np.zeros(1, np.float32), 1.0, False, False, {}
 
 
-@pytest.fixture
-def restore_torch_settings():
-    threads = torch.get_num_threads()
-    yield
-    torch.set_num_threads(threads)
-    torch.use_deterministic_algorithms(False)
+def register_constant_reward():
+    if "ConstantReward-v0" not in gym.registry:
+        gym.register("ConstantReward-v0", entry_point=ConstantReward, max_episode_steps=16)
+
+
+def constant_reward_run(run_dir, **kw):
+    args = ppo_adg.Args(env_id="ConstantReward-v0", num_envs=4, num_steps=32, hidden="16", lr=0.03,
+                        num_minibatches=2, total_steps=128 * 20, run_dir=str(run_dir), progress=False, **kw)
+    assert ppo_adg.train(args)["total_steps"] == 128 * 20
+    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    values = {}
+    for name in ("critic1", "critic2"):
+        if name in ckpt:
+            critic = ppo_adg.mlp(1, [16], 1, 1.0)
+            critic.load_state_dict(ckpt[name])
+            values[name] = critic(torch.zeros(1, 1)).item()
+    return values
 
 
 @pytest.mark.parametrize("gamma", [0.5, 0.9])
-def test_critic_converges_to_geometric_sum(gamma, tmp_path, restore_torch_settings):
-    if "ConstantReward-v0" not in gym.registry:
-        gym.register("ConstantReward-v0", entry_point=ConstantReward, max_episode_steps=16)
-    args = ppo_adg.Args(gamma=str(gamma), env_id="ConstantReward-v0", num_envs=4, num_steps=32, hidden="16",
-                        lr=0.03, num_minibatches=2, total_steps=128 * 20, run_dir=str(tmp_path), no_progress=True)
-    ppo_adg.train(args)
-    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
-    critic = ppo_adg.mlp(1, [16], 1, 1.0)
-    critic.load_state_dict(ckpt["critic1"])
-    v = critic(torch.zeros(1, 1)).item()
+def test_critic_converges_to_geometric_sum(gamma, tmp_path):
+    register_constant_reward()
+    v = constant_reward_run(tmp_path, gamma=str(gamma))
     # a cut treated as a game over would give about 1/(1-gamma) * (1 - mean_j gamma^j): 4.9 for 0.9
-    assert v == pytest.approx(1 / (1 - gamma), rel=0.02)
+    assert list(v) == ["critic1"] and v["critic1"] == pytest.approx(1 / (1 - gamma), rel=0.02)
 
 
-# ---- the CLI as a user types it ---------------------------------------------------------------
+def test_each_critic_learns_at_its_own_discount(tmp_path):
+    """Adaptive, with the discounts held (c tiny): critic 1 -> 1/(1-gamma1), critic 2 -> 1/(1-gamma2)."""
+    register_constant_reward()
+    v = constant_reward_run(tmp_path, gamma="adaptive", gamma1_init=0.5, gamma2_init=0.8, c=1e-9)
+    assert v["critic1"] == pytest.approx(2.0, rel=0.02) and v["critic2"] == pytest.approx(5.0, rel=0.02)
+
+
+# ---- the critics' roles: each advantage comes from its own critic -----------------------------
+@pytest.mark.parametrize("constant", ["critic1", "critic2"])
+def test_a_constant_critic_moves_only_its_own_advantage(constant, tmp_path, monkeypatch):
+    """The same seed twice, once with one critic built as the constant 0 (all weights zeroed after
+    the same init, so every random number is drawn as before): on the first update only that
+    critic's advantage (and, for critic 1, Eq. 13's delta) may change."""
+    tiny_ppo(tmp_path / "ref")
+    real_mlp, built = ppo_adg.mlp, []
+
+    def mlp(*a, **kw):
+        net = real_mlp(*a, **kw)
+        built.append(net)
+        if len(built) == {"critic1": 2, "critic2": 3}[constant]:  # built in order actor, critic1, critic2
+            with torch.no_grad():
+                for p in net.parameters():
+                    p.zero_()
+        return net
+
+    monkeypatch.setattr(ppo_adg, "mlp", mlp)
+    tiny_ppo(tmp_path / "const")
+    assert len(built) == 3
+    ref, const = read_csv(tmp_path / "ref" / "updates.csv")[0], read_csv(tmp_path / "const" / "updates.csv")[0]
+    own, other = ("adv1_mean", "adv2_mean") if constant == "critic1" else ("adv2_mean", "adv1_mean")
+    assert const[other] == ref[other]
+    assert float(const[own]) != float(ref[own])
+    assert (const["delta"] == ref["delta"]) == (constant == "critic2")  # delta: critic 1's TD error only
+    if constant == "critic2" and (const["gamma1"], const["gamma2"]) == (ref["gamma1"], ref["gamma2"]):
+        # the discounts moved alike: the actor and critic 1 were updated exactly alike
+        for col in ("policy_loss", "value_loss1", "entropy", "approx_kl"):
+            assert const[col] == ref[col], col
+
+
+# ---- arguments: parse_args parses, check_args checks, main prints one line --------------------
+def test_parse_args_only_parses_and_check_args_checks():
+    args = ppo_adg.parse_args(["--lr", "-1", "--hidden", "64,32", "--c", "0.05", "--no-progress"])
+    assert isinstance(args, ppo_adg.Args) and args.lr == -1.0 and args.hidden == "64,32" and args.c == 0.05
+    assert args.progress is False and args.total_steps == 3_000_000 and args.resume is False
+    assert issubclass(ppo_adg.UserError, ValueError)
+    with pytest.raises(ppo_adg.UserError, match="--lr"):
+        ppo_adg.check_args(args)
+    ppo_adg.check_args(ppo_adg.Args())  # the defaults pass
+    ppo_adg.check_args(ppo_adg.parse_args(["--resume"]))  # total_steps None: the run's own
+    assert ppo_adg.parse_args(["--resume"]).total_steps is None
+    assert ppo_adg.parse_args(["--resume", "--total-steps", "5000"]).total_steps == 5000
+    assert ppo_adg.parse_args(["--resume", "--total-steps=5000"]).total_steps == 5000
+
+
+def test_resume_budget_flag_is_not_dropped_when_abbreviated():
+    """argparse accepts unambiguous prefixes (`--total-step 5000`); a resume must then either use
+    that budget or reject the flag, never silently fall back to the run's own budget."""
+    try:
+        args = ppo_adg.parse_args(["--resume", "--total-step", "5000"])
+    except SystemExit:
+        return  # rejected: fine
+    assert args.total_steps == 5000
+
+
 def test_bad_gamma_is_one_line_exit_2():
     proc = run_cli("--gamma", "1.5", check=False)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--gamma" in lines[0] and "1.5" in lines[0] and "Traceback" not in proc.stderr
+    assert len(lines) == 1 and "Traceback" not in proc.stderr
+    assert lines[0].startswith("ppo_adg.py: error:") and "--gamma" in lines[0] and "1.5" in lines[0]
 
 
 @pytest.mark.parametrize("bad", ["foo", "0", "1", "-0.5", "nan"])
-def test_bad_gamma_rejected_by_parser(bad, capsys):
-    with pytest.raises(SystemExit) as e:
-        ppo_adg.parse_args(["--gamma", bad])
-    assert e.value.code == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+def test_bad_gamma_is_one_line(bad, capsys, tmp_path):
+    assert_one_line_error(capsys, ["--gamma", bad, "--run-dir", str(tmp_path / "run")], "--gamma", bad)
+    assert not (tmp_path / "run").exists()
 
 
-def test_mode_names_and_parsing():
-    assert ppo_adg.parse_gamma("0.90") == 0.9 and ppo_adg.mode_name(0.9) == "fixed0.9"
-    assert ppo_adg.parse_args(["--gamma", "increasing"]).gamma == "increasing"
+@pytest.mark.parametrize("flags,words", [
+    (["--env-id", "Nope-v0"], ["--env-id", "Nope-v0"]),
+    (["--env-id", "Pendulum-v1"], ["Discrete", "Pendulum-v1"]),
+    (["--hidden", "12x"], ["--hidden", "12x"]),
+    (["--hidden", "32,,32"], ["--hidden"]),
+    (["--lr", "-1"], ["--lr", "-1"]),
+    (["--max-episode-steps", "-5"], ["--max-episode-steps", "-5"]),
+    (["--total-steps", "0"], ["--total-steps", "0"]),
+    (["--total-steps", "-1"], ["--total-steps", "-1"]),
+    (["--num-minibatches", "3"], ["--num-minibatches"]),
+    (["--resume"], ["--resume", "no checkpoint"]),
+])
+def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
+    run = tmp_path / "run"
+    assert_one_line_error(capsys, [*CARTPOLE, "--run-dir", str(run), "--no-progress", *flags], *words)
+    assert not run.exists()
 
 
+def test_bad_input_in_the_default_folder_leaves_nothing(capsys, tmp_path):
+    assert_one_line_error(capsys, ["--env-id", "Nope-v0", "--runs-root", str(tmp_path / "runs")], "Nope-v0")
+    assert not (tmp_path / "runs").exists()
+
+
+def test_sac_checkpoint_is_refused_and_left_alone(capsys, tmp_path):
+    sac_dir = tmp_path / "sac"
+    sac_adg.train(sac_adg.Args(total_steps=20, learning_starts=10, adapt_every=5, hidden="8", batch_size=8,
+                               buffer_size=100, run_dir=str(sac_dir), progress=False))
+    before = snapshot(sac_dir)
+    assert "checkpoint.pt" in before and "updates.csv" in before
+    assert_one_line_error(capsys, ["--resume", "--run-dir", str(sac_dir)], "not a ppo_adg.py checkpoint")
+    assert snapshot(sac_dir) == before  # no log cut back, no args.json rewritten
+
+
+def test_default_run_folder_name(tmp_path):
+    run = ppo_adg.RunFolder(ppo_adg.parse_args(["--gamma", "0.90", "--env-id", "CartPole-v1",
+                                                "--runs-root", str(tmp_path), "--seed", "7"]))
+    assert Path(run.dir) == tmp_path / "CartPole-v1__fixed0.9__s7" and run.args.run_dir == run.dir
+    assert not Path(run.dir).exists()  # made by open_logs, when the run starts
+    for gamma in ("adaptive", "increasing"):
+        run = ppo_adg.RunFolder(ppo_adg.parse_args(["--gamma", gamma, "--runs-root", str(tmp_path)]))
+        assert Path(run.dir) == tmp_path / f"Tetris-v0__{gamma}__s1"
+
+
+def test_budget_rounds_up_to_whole_updates(tmp_path, capsys):
+    run = tmp_path / "round"
+    final = ppo_adg.main([*CARTPOLE, "--gamma", "0.9", "--total-steps", "1000", "--run-dir", str(run),
+                          "--no-progress"])  # 4 envs x 128 steps = 512 per update
+    assert final["total_steps"] == 1024 and final["updates"] == 2 and set(final) == FINAL_KEYS
+    assert json.loads((run / "final.json").read_text()) == final
+    assert [int(r["global_step"]) for r in read_csv(run / "updates.csv")] == [512, 1024]
+    # --resume without --total-steps keeps the run's own budget: nothing more to do
+    assert ppo_adg.RunFolder(ppo_adg.parse_args(["--resume", "--run-dir", str(run)])).args.total_steps == 1000
+    again = ppo_adg.main(["--resume", "--run-dir", str(run), "--no-progress"])
+    assert again["total_steps"] == 1024 and len(read_csv(run / "updates.csv")) == 2
+    assert json.loads((run / "args.json").read_text())["total_steps"] == 1000
+
+
+def test_max_episode_steps_is_honoured(tmp_path):
+    tiny_ppo(tmp_path / "run", max_episode_steps=20)
+    lengths = [int(r["length"]) for r in read_csv(tmp_path / "run" / "episodes.csv")]
+    assert max(lengths) == 20 and lengths.count(20) > 1  # CartPole's own limit is 500
+
+
+def test_a_new_run_needs_a_budget(tmp_path):
+    """total_steps=None means "the run's own budget" on a resume; a new run from Python with it must
+    be a UserError (one line from main), not a crash."""
+    with pytest.raises(ppo_adg.UserError, match="total"):
+        tiny_ppo(tmp_path / "run", total_steps=None)
+    assert not (tmp_path / "run").exists()
+
+
+def test_signal_handlers_are_restored(tmp_path):
+    def mine(signum, frame):
+        pass
+
+    old_int = signal.getsignal(signal.SIGINT)
+    old_term = signal.signal(signal.SIGTERM, mine)
+    try:
+        before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+        tiny_ppo(tmp_path / "run")
+        assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
+
+
+# ---- smoke runs -------------------------------------------------------------------------------
 def test_smoke_fixed(cartpole_runs):
     run = cartpole_runs["0.9"]
     updates, episodes = read_csv(run / "updates.csv"), read_csv(run / "episodes.csv")
-    assert list(updates[0]) == ppo_adg.UPDATE_COLUMNS and list(episodes[0]) == ppo_adg.EPISODE_COLUMNS
+    assert (run / "updates.csv").read_text().splitlines()[0] == ",".join(ppo_adg.UPDATE_COLUMNS)
+    assert (run / "episodes.csv").read_text().splitlines()[0] == ",".join(ppo_adg.EPISODE_COLUMNS)
     assert [int(r["update"]) for r in updates] == list(range(1, 7))
     assert all(float(r["gamma1"]) == float(r["gamma2"]) == 0.9 for r in updates)
-    assert all(r["adv2_mean"] == r["value_loss2"] == "" for r in updates)
-    assert all(float(r["episode_return"]) == int(r["length"]) and r["lines"] == "0" for r in episodes)
+    assert all(r["adv1_mean"] == r["adv2_mean"] == r["value_loss2"] == "" for r in updates)
+    assert episodes and all(float(r["episode_return"]) == int(r["length"]) and r["lines"] == "0" for r in episodes)
     final = json.loads((run / "final.json").read_text())
-    assert final["total_steps"] == 3072 and final["met_update"] is None
+    assert set(final) == FINAL_KEYS and final["total_steps"] == SHORT and final["updates"] == 6
+    assert final["met_update"] is None and final["met_step"] is None
     assert json.loads((run / "args.json").read_text())["gamma"] == "0.9"
+    ckpt = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert ckpt["agent"] == "ppo_adg" and {"actor", "critic1", "optimizer", "state", "args", "log_sizes",
+                                           "torch_rng", "envs"} <= set(ckpt)
+    assert "critic2" not in ckpt  # a fixed discount has one critic
+    shapes = [tuple(v.shape) for k, v in ckpt["actor"].items() if k.endswith("weight")]
+    assert shapes == [(32, 4), (32, 32), (2, 32)]  # --hidden 32,32 on CartPole
+    assert ckpt["state"]["update"] == 6 and ckpt["state"]["global_step"] == SHORT
 
 
 def test_smoke_increasing(cartpole_runs):
@@ -228,80 +423,159 @@ def test_smoke_increasing(cartpole_runs):
     assert all(r["gamma1"] == r["gamma2"] and r["value_loss2"] == "" for r in updates)
 
 
+def check_sigma_and_eq12(updates, c, start=(0.5, 0.99)):
+    """Every logged sigma is Eq. 13 of the logged deltas, and every logged move of the discounts is
+    Eq. 12 with the logged means and sigma (from the previous row's discounts)."""
+    assert float(updates[0]["sigma"]) == 1.0  # Eq. 13 on the first update
+    for prev, r in zip(updates, updates[1:]):
+        d_prev, d = float(prev["delta"]), float(r["delta"])
+        assert float(r["sigma"]) == pytest.approx(1 + abs(d_prev - d) / d, rel=1e-12)
+    assert any(float(r["sigma"]) > 1.0 for r in updates[1:])
+    g = start
+    for r in updates:
+        if r["adv2_mean"] != "":
+            g = adapt_discounts(*g, float(r["adv1_mean"]), float(r["adv2_mean"]), float(r["sigma"]), c)
+        assert (float(r["gamma1"]), float(r["gamma2"])) == g
+
+
 def test_smoke_adaptive(cartpole_runs):
     updates = read_csv(cartpole_runs["adaptive"] / "updates.csv")
+    assert len(updates) == REF // 512
     g1, g2 = np.array([[float(r["gamma1"]), float(r["gamma2"])] for r in updates]).T
     assert np.all(g1 <= g2) and np.all(np.diff(g1) >= 0) and np.all(np.diff(g2) <= 0)
-    first = updates[0]
-    assert float(first["sigma"]) == 1.0  # Eq. 13 on the first update
-    c = 0.01  # the default --adapt-step, sigma = 1: the first update moves one bound by exactly c
+    assert all(r["adv2_mean"] != "" and r["value_loss2"] != "" for r in updates)  # never met at c = 0.01
+    first, c = updates[0], 0.01  # the default --c, sigma = 1: the first update moves one bound by exactly c
     if float(first["adv1_mean"]) < float(first["adv2_mean"]):
         assert (g1[0], g2[0]) == (0.5 + c, 0.99)
     else:
         assert (g1[0], g2[0]) == (0.5, 0.99 - c)
-    for r in updates:  # the logged sigma follows Eq. 13 from the logged deltas
-        assert r["adv2_mean"] != "" and r["value_loss2"] != ""
-    deltas = [float(r["delta"]) for r in updates]
-    for prev, r in zip(deltas, updates[1:]):
-        assert float(r["sigma"]) == pytest.approx(correction(prev, float(r["delta"])))
+    check_sigma_and_eq12(updates, c)
+    assert "critic2" in torch.load(cartpole_runs["adaptive"] / "checkpoint.pt", weights_only=False)
 
 
 def test_adaptive_meets_then_uses_one_critic(cartpole_runs):
-    run = cartpole_runs["met"]  # --adapt-step 0.3
+    run = cartpole_runs["met"]  # --c 0.3
     updates = read_csv(run / "updates.csv")
     final = json.loads((run / "final.json").read_text())
     met = final["met_update"]
     assert met is not None and final["gamma1"] == final["gamma2"]
+    assert final["met_step"] == 512 * met
     for r in updates:
         assert (r["gamma1"] == r["gamma2"]) == (int(r["update"]) >= met)
         assert (r["value_loss2"] == "") == (int(r["update"]) >= met)  # critic 2 retires when they meet
         assert (r["adv2_mean"] == "") == (int(r["update"]) > met)
+    check_sigma_and_eq12(updates, 0.3)
 
 
 def test_same_seed_same_logs(cartpole_runs):
     again = cartpole_runs["adaptive_again"]  # the same command, run side by side with the first
     assert_same_logs(cartpole_runs["adaptive"], again)
     other = read_csv(cartpole_runs["0.9"] / "updates.csv")
-    assert without_sps(other) != without_sps(read_csv(again / "updates.csv"))
+    assert without_sps(other) != without_sps(read_csv(again / "updates.csv")[:len(other)])
 
 
-def test_existing_run_dir_needs_resume(cartpole_runs):
-    args = ppo_adg.parse_args([*CARTPOLE, "--gamma", "0.9", "--run-dir", str(cartpole_runs["0.9"])])
-    with pytest.raises(SystemExit, match="--resume"):
-        ppo_adg.train(args)
-    with pytest.raises(SystemExit, match="no checkpoint"):
-        ppo_adg.train(ppo_adg.parse_args(["--resume", "--run-dir", str(cartpole_runs["0.9"] / "nothing")]))
+def test_existing_run_dir_needs_resume(cartpole_runs, capsys):
+    run = cartpole_runs["0.9"]
+    before = snapshot(run)
+    with pytest.raises(ppo_adg.UserError, match="--resume"):
+        ppo_adg.train(ppo_adg.parse_args([*CARTPOLE, "--gamma", "0.9", "--run-dir", str(run)]))
+    assert_one_line_error(capsys, [*CARTPOLE, "--gamma", "0.9", "--run-dir", str(run)], "--resume", str(run))
+    assert snapshot(run) == before
+    with pytest.raises(ppo_adg.UserError, match="no checkpoint"):
+        ppo_adg.train(ppo_adg.parse_args(["--resume", "--run-dir", str(run / "nothing")]))
 
 
-def test_ctrl_c_then_resume_equals_uninterrupted(cartpole_runs, tmp_path):
-    run = tmp_path / "cut"
-    cmd = [sys.executable, str(ROOT / "ppo_adg.py"), *CARTPOLE, "--gamma", "adaptive", "--total-steps", "1000000",
-           "--run-dir", str(run), "--no-progress"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and proc.poll() is None:
-        if (run / "updates.csv").exists() and len((run / "updates.csv").read_text().splitlines()) >= 2:
-            break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "--resume" in err and (run / "checkpoint.pt").exists() and not (run / "final.json").exists()
-    done = len(read_csv(run / "updates.csv"))
-    assert 1 <= done < 6, "the interrupt arrived too late for this test"
-    # rows written after the last checkpoint (as a kill would leave them) must not survive a resume
-    with open(run / "updates.csv", "a") as f:
-        f.write(f"99999,{done + 1}" + ",0" * 12 + "\n")
-    with open(run / "episodes.csv", "a") as f:
-        f.write("99999,1.0,0,1\n")
-    run_cli("--resume", "--run-dir", str(run), "--total-steps", "3072")
-    assert_same_logs(cartpole_runs["adaptive"], run)
-    assert json.loads((run / "final.json").read_text())["total_steps"] == 3072
+# ---- Ctrl-C and SIGTERM: checkpoint, exit 128 + signal, resume equals an unbroken run -----------
+def signal_after_first_row(children, timeout=120):
+    """children: [(proc, run_dir, signal)]. Send each its signal as soon as its first update row is
+    logged, wherever the run then is."""
+    pending, deadline = list(children), time.monotonic() + timeout
+    while pending and time.monotonic() < deadline:
+        for child in list(pending):
+            proc, run_dir, sig = child
+            path = run_dir / "updates.csv"
+            if proc.poll() is not None or (path.exists() and path.read_text().count("\n") >= 2):
+                if proc.poll() is None:
+                    proc.send_signal(sig)
+                pending.remove(child)
+        time.sleep(0.005)
+
+
+def interrupt_and_resume(root, script, base_args, budget, make_run_folder, garbage):
+    """Two runs of base_args, one stopped by SIGINT and one by SIGTERM just after their first logged
+    row; what held at the stop is recorded, rows a kill would leave after the checkpoint are appended,
+    then the SIGINT run resumes with --total-steps budget and the SIGTERM run with none (its own)."""
+    out = {}
+    children = {sig: (start(*base_args, "--run-dir", str(root / sig.name), script=script), root / sig.name, sig)
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    signal_after_first_row(children.values())
+    for sig, (proc, run_dir, _) in children.items():
+        _, err = proc.communicate(timeout=120)
+        info = {"dir": run_dir, "returncode": proc.returncode, "stderr": err,
+                "final": (run_dir / "final.json").exists(), "checkpoint": (run_dir / "checkpoint.pt").exists()}
+        if info["checkpoint"]:
+            info["ckpt"] = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+            info["rows"] = read_csv(run_dir / "updates.csv")
+            info["sizes"] = {n: (run_dir / f"{n}.csv").stat().st_size for n in ("episodes", "updates")}
+            # rows a kill would leave after the checkpoint, longer than what the resume writes: only
+            # cutting each log back to its size at the checkpoint (not overwriting it) removes them
+            with open(run_dir / "updates.csv", "a") as f:
+                f.write(garbage[0])
+            with open(run_dir / "episodes.csv", "a") as f:
+                f.write(garbage[1])
+        out[sig] = info
+    sigint_dir, sigterm_dir = root / "SIGINT", root / "SIGTERM"
+    resumes = []
+    if out[signal.SIGINT]["checkpoint"]:
+        resumes.append(start("--resume", "--run-dir", str(sigint_dir), "--total-steps", str(budget), script=script))
+    if out[signal.SIGTERM]["checkpoint"]:
+        kept = make_run_folder(["--resume", "--run-dir", str(sigterm_dir)]).args.total_steps
+        out[signal.SIGTERM]["budget_kept"] = kept
+        if kept == budget:  # else the resume would run on for the default budget
+            resumes.append(start("--resume", "--run-dir", str(sigterm_dir), script=script))
+    for proc in resumes:
+        _, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    return out
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory):
+    def run_folder(argv):
+        return ppo_adg.RunFolder(ppo_adg.parse_args(argv))
+
+    return interrupt_and_resume(tmp_path_factory.mktemp("signals"), "ppo_adg.py",
+                                [*CARTPOLE, "--gamma", "adaptive", "--total-steps", str(REF)], REF, run_folder,
+                                (("99999,99" + ",0" * 12 + "\n") * 20000, "99999,1.0,0,1\n" * 20000))
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrupted, cartpole_runs):
+    info = interrupted[sig]
+    assert info["returncode"] == code, info["stderr"]
+    lines = info["stderr"].strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("interrupted:") and "--resume" in lines[0], info["stderr"]
+    assert info["checkpoint"] and not info["final"]
+    ckpt = info["ckpt"]
+    state = ckpt["state"]
+    # the checkpoint is the state after the last logged update, and the logs end where it says
+    assert 1 <= state["update"] == len(info["rows"]) <= REF // 512
+    assert state["global_step"] == 512 * state["update"] == int(info["rows"][-1]["global_step"])
+    assert ckpt["log_sizes"] == info["sizes"] and f"step {state['global_step']} " in lines[0]
+    assert ckpt["agent"] == "ppo_adg" and {"actor", "critic1", "critic2", "optimizer"} <= set(ckpt)
+    if sig == signal.SIGTERM:
+        assert info["budget_kept"] == REF  # --resume without --total-steps: the run's own budget
+    run = info["dir"]
+    assert_same_logs(cartpole_runs["adaptive"], run)  # the appended rows are gone too
+    final, ref = (json.loads((d / "final.json").read_text()) for d in (run, cartpole_runs["adaptive"]))
+    assert final["total_steps"] == REF
+    assert {k: v for k, v in final.items() if k != "wall_time_s"} == {k: v for k, v in ref.items()
+                                                                       if k != "wall_time_s"}
+    assert json.loads((run / "args.json").read_text())["total_steps"] == REF
 
 
 # ---- Tetris -----------------------------------------------------------------------------------
 def test_tetris_smoke_resume_and_play(tmp_path):
-    pytest.importorskip("tetris")
     full, part = tmp_path / "full", tmp_path / "part"
     run_many([*TETRIS, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full)],
              [*TETRIS, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part)])
@@ -311,11 +585,15 @@ def test_tetris_smoke_resume_and_play(tmp_path):
         ret, lines = float(r["episode_return"]), int(r["lines"])
         assert (ret == -1.0) if lines == 0 else (ret >= lines - 1)
     assert len(read_csv(full / "updates.csv")) == 8
+    assert json.loads((part / "final.json").read_text())["total_steps"] == 2048
     # a finished short run extended with --resume equals one long run (the vector env is pickled)
     run_cli("--resume", "--run-dir", str(part), "--total-steps", "4096")
     assert_same_logs(full, part)
-    proc = run_cli("--play", str(full / "checkpoint.pt"))
-    assert "|" in proc.stdout and "lines" in proc.stdout
+    assert json.loads((part / "final.json").read_text())["total_steps"] == 4096
+    proc = subprocess.run([sys.executable, str(ROOT / "play.py"), str(full / "checkpoint.pt")], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "|" in proc.stdout and "lines" in proc.stdout and "return" in proc.stdout
 
 
 # ---- slow learning checks ---------------------------------------------------------------------
@@ -323,7 +601,7 @@ def test_tetris_smoke_resume_and_play(tmp_path):
 def test_ppo_solves_cartpole(tmp_path):
     run = tmp_path / "solve"
     run_cli("--env-id", "CartPole-v1", "--gamma", "0.99", "--num-envs", "4", "--num-steps", "128", "--hidden", "64,64",
-            "--lr", "2.5e-4", "--gae-lambda", "0.95", "--total-steps", "500000", "--run-dir", str(run))
+            "--lr", "2.5e-4", "--gae-lambda", "0.95", "--total-steps", "500000", "--run-dir", str(run), timeout=3600)
     returns = np.array([float(r["episode_return"]) for r in read_csv(run / "episodes.csv")])
     rolling = np.convolve(returns, np.ones(100) / 100, mode="valid")
     assert rolling.max() >= 475  # solved: mean return over 100 consecutive episodes
@@ -331,9 +609,9 @@ def test_ppo_solves_cartpole(tmp_path):
 
 @pytest.mark.slow
 def test_tetris_adaptive_meets_and_beats_random(tmp_path):
-    tetris = pytest.importorskip("tetris")
+    import tetris
     run = tmp_path / "tetris"
-    run_cli("--gamma", "adaptive", "--total-steps", "600000", "--run-dir", str(run))
+    run_cli("--gamma", "adaptive", "--total-steps", "600000", "--run-dir", str(run), timeout=3600)
     final = json.loads((run / "final.json").read_text())
     assert final["met_update"] is not None and final["gamma1"] == final["gamma2"]
     trained = np.mean([int(r["lines"]) for r in read_csv(run / "episodes.csv")[-200:]])

@@ -1,33 +1,48 @@
 """Tests of sac_adg.py: the discount rules against hand computation, the Q target at episode edges,
-the networks' bookkeeping, and smoke runs as a user types them (subprocess, tiny budgets).
+the networks' bookkeeping, the critic sets' roles, bad inputs, and smoke runs as a user types them
+(subprocess, tiny budgets): determinism, resume, Ctrl-C / SIGTERM, play.py.
 The learning checks at the end are `slow` (minutes; run with `python -m pytest -m slow`)."""
 import csv
 import json
 import math
-import os
+import shutil
 import signal
 import subprocess
 import sys
-import time
+from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
-import sac_adg
-from sac_adg import Actor, Critics, adapt_discounts, correction, increase_discount, soft_q_target
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+import ppo_adg  # noqa: E402
+import sac_adg  # noqa: E402
+from sac_adg import Actor, Critics, adapt_discounts, correction, increase_discount, soft_q_target  # noqa: E402
+from test_ppo_adg import assert_one_line_error, interrupt_and_resume, snapshot  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BUDGET = 1500
 # small nets and batches keep each smoke run to a few seconds; the code path is the default one
-TINY = ["--learning-starts", "500", "--adapt-every", "25", "--hidden", "32", "--batch-size", "64", "--no-progress",
-        "--total-steps", "1500"]
+TINY = ["--learning-starts", "500", "--adapt-every", "25", "--hidden", "32,32", "--batch-size", "64", "--no-progress"]
 # a large step size c makes gamma1 and gamma2 meet within the tiny budget
 ADAPTIVE = ["--gamma", "adaptive", "--seed", "3", "--env-id", "PlanarArm-v0", "--c", "0.1", *TINY]
+FINAL_KEYS = {"total_steps", "updates", "gamma1", "gamma2", "met_update", "met_step", "wall_time_s"}
 
 
 def run(*argv, timeout=300):
     return subprocess.run([sys.executable, "sac_adg.py", *argv], cwd=ROOT, capture_output=True, text=True,
                           timeout=timeout)
+
+
+def run_many(*arg_lists, timeout=300):
+    """Several CLI runs side by side (2 cores; a short run is mostly start-up)."""
+    procs = [subprocess.Popen([sys.executable, "sac_adg.py", *argv], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for argv in arg_lists]
+    for argv, proc in zip(arg_lists, procs):
+        _, err = proc.communicate(timeout=timeout)
+        assert proc.returncode == 0, (argv, err)
 
 
 def rows(path):
@@ -38,6 +53,21 @@ def rows(path):
 def without_sps(path):
     """updates.csv minus its wall-clock column, which is the one thing that may differ."""
     return [{k: v for k, v in r.items() if k != "sps"} for r in rows(path)]
+
+
+def assert_same_run(run_dir, ref_dir):
+    assert rows(run_dir / "episodes.csv") == rows(ref_dir / "episodes.csv")
+    assert without_sps(run_dir / "updates.csv") == without_sps(ref_dir / "updates.csv")
+    final, ref = (json.loads((d / "final.json").read_text()) for d in (run_dir, ref_dir))
+    assert {k: v for k, v in final.items() if k != "wall_time_s"} == {k: v for k, v in ref.items()
+                                                                       if k != "wall_time_s"}
+
+
+def tiny_sac(run_dir, **kw):
+    """A short in-process run (a second or so): updates from step 100, logged every adapt_every."""
+    args = dict(total_steps=150, learning_starts=100, adapt_every=25, hidden="16", batch_size=32, buffer_size=1000,
+                run_dir=str(run_dir), progress=False)
+    return sac_adg.train(sac_adg.Args(**{**args, **kw}))
 
 
 # ---- the three rules, by hand -----------------------------------------------------------------
@@ -76,7 +106,6 @@ def test_increase_discount_by_hand():
 
 
 def test_rules_agree_with_ppo_adg():
-    ppo = pytest.importorskip("ppo_adg")
     rng = np.random.default_rng(0)
     for _ in range(2000):
         g1, g2 = sorted(rng.uniform(0.3, 1.0, 2).tolist())
@@ -86,12 +115,12 @@ def test_rules_agree_with_ppo_adg():
         if rng.random() < 0.1:
             a2 = a1
         sigma, c = float(rng.uniform(1, 5)), float(rng.uniform(0.001, 0.3))
-        assert ppo.adapt_discounts(g1, g2, a1, a2, sigma, c) == adapt_discounts(g1, g2, a1, a2, sigma, c)
+        assert ppo_adg.adapt_discounts(g1, g2, a1, a2, sigma, c) == adapt_discounts(g1, g2, a1, a2, sigma, c)
         d_prev = None if rng.random() < 0.1 else float(rng.uniform(0, 2))
         d = 0.0 if rng.random() < 0.05 else float(rng.uniform(0, 2))
-        assert ppo.correction(d_prev, d) == correction(d_prev, d)
-        assert ppo.increase_discount(g1) == increase_discount(g1)
-        assert ppo.increase_discount(g1, final=g2) == increase_discount(g1, final=g2)
+        assert ppo_adg.correction(d_prev, d) == correction(d_prev, d)
+        assert ppo_adg.increase_discount(g1) == increase_discount(g1)
+        assert ppo_adg.increase_discount(g1, final=g2) == increase_discount(g1, final=g2)
 
 
 # ---- bootstrapping and networks ------------------------------------------------------------------
@@ -106,30 +135,43 @@ def test_q_target_bootstraps_only_past_non_terminal_steps():
     assert torch.equal(soft_q_target(reward, terminated, v_next, gammas), expected)
 
 
-def test_stacked_critics_are_independent_and_drop_to_set_one():
+def by_hand(critics, x, i):
+    """Net i of a Critics, layer by layer with plain matmuls."""
+    h = x
+    for j, (w, b) in enumerate(zip(critics.weights, critics.biases)):
+        h = h @ w[i] + b[i]
+        h = torch.relu(h) if j < len(critics.weights) - 1 else h
+    return h.squeeze(-1)
+
+
+def test_stacked_critics_first_k_nets_and_independent_gradients():
     torch.manual_seed(0)
-    qf = Critics(2, 5, 16)
+    qf = Critics(2, 5, [16, 8])
+    assert [tuple(w.shape) for w in qf.weights] == [(2, 5, 16), (2, 16, 8), (2, 8, 1)]
     x = torch.randn(7, 5)
-    out = qf(x)
-    assert out.shape == (2, 7)
-    ref = torch.relu(torch.relu(x @ qf.weights[0][0] + qf.biases[0][0]) @ qf.weights[1][0] + qf.biases[1][0])
-    assert torch.allclose(out[0], (ref @ qf.weights[2][0] + qf.biases[2][0]).squeeze(-1), atol=1e-6)
-    out[1].sum().backward()                                   # set 2's loss leaves set 1 alone
-    assert all(p.grad[0].abs().sum() == 0 and p.grad[1].abs().sum() > 0 for p in qf.parameters())
-    opt = torch.optim.Adam(qf.parameters(), fused=True)
-    opt.step()
-    sac_adg.drop_second_set([qf], opt)
-    assert qf(x).shape == (1, 7) and torch.equal(qf(x)[0], qf(x)[0])
-    assert all(p.shape[0] == 1 and opt.state[p]["exp_avg"].shape == p.shape for p in qf.parameters())
-    assert [p for g in opt.param_groups for p in g["params"]] == list(qf.parameters())
-    qf(x).sum().backward()
-    opt.step()                                                # Adam still runs on the sliced state
+    both, first = qf(x, 2), qf(x, 1)
+    assert both.shape == (2, 7) and first.shape == (1, 7)
+    assert torch.equal(first[0], both[0])                     # set 1 alone: the first row of both
+    assert not torch.allclose(both[0], both[1])               # two different nets
+    for i in range(2):
+        assert torch.allclose(both[i], by_hand(qf, x, i), atol=1e-6)
+    qf(x, 1).sum().backward()                                 # set 1's loss: set 2's gradient exactly 0
+    assert all(torch.count_nonzero(p.grad[1]) == 0 and torch.count_nonzero(p.grad[0]) > 0 for p in qf.parameters())
+    qf.zero_grad(set_to_none=True)
+    qf(x, 2)[1].sum().backward()                              # set 2's loss leaves set 1 alone
+    assert all(torch.count_nonzero(p.grad[0]) == 0 and torch.count_nonzero(p.grad[1]) > 0 for p in qf.parameters())
+    qf.zero_grad(set_to_none=True)
+    xr = x.clone().requires_grad_()                           # detach: Eq. 21 moves the input, not Q
+    out = qf(xr, 2, detach=True)
+    assert torch.equal(out, both)
+    out.sum().backward()
+    assert all(p.grad is None for p in qf.parameters()) and xr.grad is not None
 
 
 def test_log_prob_matches_torch_distributions():
     torch.manual_seed(0)
     low, high = np.array([-2.0, -1.0], np.float32), np.array([2.0, 1.0], np.float32)
-    actor = Actor(3, 2, 16, low, high)
+    actor = Actor(3, 2, [16], low, high)
     obs = torch.randn(64, 3)
     action, logp, mean, log_std = actor.sample(obs)
     assert torch.all(action.abs() <= torch.tensor(high))
@@ -140,176 +182,412 @@ def test_log_prob_matches_torch_distributions():
     assert torch.allclose(actor.log_prob(mean, log_std, action=action), logp, atol=1e-2)
 
 
+class ConstantReward(gym.Env):
+    """Reward 1 every step, one unchanging observation, a Box action, never terminates."""
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def __init__(self, render_mode=None):
+        self.render_mode = render_mode
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(1, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(1, np.float32), 1.0, False, False, {}
+
+
+def test_each_critic_set_learns_at_its_own_discount(tmp_path):
+    """Reward 1 every step, cut by a 16-step time limit (not terminal), alpha = 0, the discounts held
+    (c tiny): V_psi_i and both Q_theta_i twins -> 1/(1 - gamma_i), 2 for set 1 and 5 for set 2."""
+    if "ConstantRewardBox-v0" not in gym.registry:
+        gym.register("ConstantRewardBox-v0", entry_point=ConstantReward, max_episode_steps=16)
+    final = tiny_sac(tmp_path, env_id="ConstantRewardBox-v0", gamma1_init=0.5, gamma2_init=0.8, c=1e-9, alpha=0.0,
+                     total_steps=1000, adapt_every=100, batch_size=64, tau=0.1, q_lr=0.01)
+    assert final["gamma1"] == pytest.approx(0.5) and final["gamma2"] == pytest.approx(0.8)
+    ckpt = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    vf, qf = Critics(2, 1, [16]), Critics(4, 2, [16])
+    vf.load_state_dict(ckpt["vf"])
+    qf.load_state_dict(ckpt["qf"])
+    with torch.no_grad():
+        v, q = vf(torch.zeros(1, 1), 2)[:, 0], qf(torch.zeros(1, 2), 4)[:, 0]
+    assert v.tolist() == pytest.approx([2.0, 5.0], rel=0.02)
+    assert q.tolist() == pytest.approx([2.0, 2.0, 5.0, 5.0], rel=0.02)
+
+
+def test_a_constant_second_critic_set_moves_only_a_gamma2(tmp_path, monkeypatch):
+    """The same seed twice, once with critic set 2 (V_psi2, its target, and both Q_theta2 twins)
+    zeroed right after the same init, so every random number is drawn as before: on the first
+    logged step only A(gamma2) may change, set 1's advantage, TD error and losses not at all."""
+    kw = dict(adapt_every=1, total_steps=103)  # logged from the first gradient step on
+    tiny_sac(tmp_path / "ref", **kw)
+    real_init, zeroed = Critics.__init__, []
+
+    def init(self, k, n_in, hidden):
+        real_init(self, k, n_in, hidden)
+        per_set = k // 2  # V: 1 net per set; Q: 2 twins per set, set i in nets i*2, i*2+1
+        with torch.no_grad():
+            for p in [*self.weights, *self.biases]:
+                p[per_set:].zero_()
+        zeroed.append(k)
+
+    monkeypatch.setattr(Critics, "__init__", init)
+    tiny_sac(tmp_path / "const", **kw)
+    assert sorted(zeroed) == [2, 4]  # vf (2 sets) and qf (2 sets x 2 twins); vf_target is vf's copy
+    ref, const = rows(tmp_path / "ref" / "updates.csv")[0], rows(tmp_path / "const" / "updates.csv")[0]
+    for col in ("delta", "adv1_mean", "q_loss1", "v_loss1", "policy_loss"):
+        assert const[col] == ref[col], col
+    assert float(const["adv2_mean"]) != float(ref["adv2_mean"])
+    assert const["q_loss2"] != ref["q_loss2"] and const["v_loss2"] != ref["v_loss2"]
+
+
 # ---- command line ----------------------------------------------------------------------------
+def test_parse_args_only_parses_and_check_args_checks():
+    args = sac_adg.parse_args(["--tau", "0", "--env-kwargs", '{"noise_std": 0.1}', "--hidden", "64,32"])
+    assert isinstance(args, sac_adg.Args) and args.tau == 0.0 and args.env_kwargs == '{"noise_std": 0.1}'
+    assert args.hidden == "64,32" and args.total_steps == 60_000 and args.c == 0.01
+    assert issubclass(sac_adg.UserError, ValueError)
+    with pytest.raises(sac_adg.UserError, match="--tau"):
+        sac_adg.check_args(args)
+    sac_adg.check_args(sac_adg.Args())
+    assert sac_adg.parse_args(["--resume"]).total_steps is None
+    assert sac_adg.parse_args(["--resume", "--total-steps", "7"]).total_steps == 7
+
+
+def test_resume_budget_flag_is_not_dropped_when_abbreviated():
+    """argparse accepts unambiguous prefixes (`--total-step 5000`); a resume must then either use
+    that budget or reject the flag, never silently fall back to the run's own budget."""
+    try:
+        args = sac_adg.parse_args(["--resume", "--total-step", "5000"])
+    except SystemExit:
+        return  # rejected: fine
+    assert args.total_steps == 5000
+
+
 @pytest.mark.parametrize("bad", ["1.5", "0", "1", "foo", "nan"])
-def test_bad_gamma_is_one_argparse_error(bad, capsys):
-    with pytest.raises(SystemExit) as e:
-        sac_adg.main(["--gamma", bad])
-    assert e.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "error:" in err[0] and "--gamma" in err[0] and bad in err[0]
+def test_bad_gamma_is_one_line_error(bad, capsys, tmp_path):
+    assert_one_line_error(capsys, ["--gamma", bad, "--run-dir", str(tmp_path / "r")], "--gamma", bad,
+                          main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert not (tmp_path / "r").exists()
 
 
 def test_bad_gamma_from_the_shell():
     p = run("--gamma", "1.5", "--seed", "1")
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert len(p.stderr.strip().splitlines()) == 1 and "error:" in p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("sac_adg.py: error:") and "--gamma" in lines[0], p.stderr
 
 
-@pytest.mark.parametrize("flags", [["--n-links", "0"], ["--beta", "-0.1"], ["--noise-std", "-1"],
-                                   ["--collision-penalty", "-2"], ["--max-episode-steps", "0"]])
-def test_bad_env_arguments_are_one_line_errors(flags, tmp_path, capsys):
-    pytest.importorskip("arm_env")
-    with pytest.raises(SystemExit) as e:
-        sac_adg.main(["--gamma", "0.9", "--run-dir", str(tmp_path / "r"), *flags])
-    assert e.value.code == 2
-    assert "error: cannot make env" in capsys.readouterr().err.strip().splitlines()[-1]
+@pytest.mark.parametrize("flags,words", [
+    (["--env-kwargs", '{"n_links": 0}'], ["cannot make env", "n_links"]),
+    (["--env-kwargs", '{"beta": -0.1}'], ["cannot make env", "beta"]),
+    (["--env-kwargs", '{"noise_std": -1}'], ["cannot make env", "noise_std"]),
+    (["--env-kwargs", '{"collision_penalty": -2}'], ["cannot make env", "collision_penalty"]),
+    (["--env-kwargs", '{"no_such_argument": 1}'], ["cannot make env", "no_such_argument"]),
+    (["--env-kwargs", "[1]"], ["--env-kwargs", "[1]"]),
+    (["--env-kwargs", "{noise_std: 0.1}"], ["--env-kwargs"]),
+    (["--env-id", "NoSuchEnv-v9"], ["NoSuchEnv-v9"]),
+    (["--env-id", "CartPole-v1"], ["Box", "CartPole-v1"]),
+    (["--env-id", "Pendulum-v1", "--env-kwargs", '{"n_links": 3}'], ["cannot make env", "n_links"]),
+    (["--max-episode-steps", "0"], ["--max-episode-steps"]),
+    (["--total-steps", "0"], ["--total-steps"]),
+    (["--tau", "0"], ["--tau"]),
+    (["--hidden", "32x"], ["--hidden", "32x"]),
+    (["--resume"], ["--resume", "no checkpoint"]),
+])
+def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
+    run_dir = tmp_path / "r"
+    assert_one_line_error(capsys, ["--gamma", "0.9", "--run-dir", str(run_dir), "--no-progress", *flags], *words,
+                          main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert not run_dir.exists()
 
 
-def test_other_bad_arguments(tmp_path, capsys):
-    for argv in (["--total-steps", "0"], ["--tau", "0"], ["--env-id", "NoSuchEnv-v9"],
-                 ["--env-id", "CartPole-v1"], ["--env-id", "Pendulum-v1", "--n-links", "3"]):
-        with pytest.raises(SystemExit) as e:
-            sac_adg.main(["--gamma", "0.9", "--run-dir", str(tmp_path / "r"), *argv])
-        assert e.value.code == 2, argv
-    assert "Traceback" not in capsys.readouterr().err
+def test_bad_env_in_the_default_folder_leaves_nothing(capsys, tmp_path):
+    assert_one_line_error(capsys, ["--env-kwargs", '{"n_links": 0}', "--runs-root", str(tmp_path / "runs")],
+                          "n_links", main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert not (tmp_path / "runs").exists()
+
+
+def test_ppo_checkpoint_is_refused_and_left_alone(capsys, tmp_path):
+    ppo_dir = tmp_path / "ppo"
+    ppo_adg.train(ppo_adg.Args(env_id="CartPole-v1", num_envs=2, num_steps=16, num_minibatches=2, hidden="8",
+                               total_steps=32, run_dir=str(ppo_dir), progress=False))
+    before = snapshot(ppo_dir)
+    assert "checkpoint.pt" in before and "updates.csv" in before
+    assert_one_line_error(capsys, ["--resume", "--run-dir", str(ppo_dir)], "not a sac_adg.py checkpoint",
+                          main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert snapshot(ppo_dir) == before
+
+
+def test_a_new_run_needs_a_budget(tmp_path):
+    """total_steps=None means "the run's own budget" on a resume; a new run from Python with it must
+    be a UserError (one line from main), not a crash, and leave no run folder behind."""
+    with pytest.raises(sac_adg.UserError, match="total"):
+        tiny_sac(tmp_path / "run", total_steps=None)
+    assert not (tmp_path / "run").exists()
+
+
+def time_limits(env):
+    limits = []
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, gym.wrappers.TimeLimit):
+            limits.append(env._max_episode_steps)
+        env = env.env
+    return limits
+
+
+@pytest.mark.parametrize("env_id,default", [("PlanarArm-v0", 100), ("PlanarArmContinuing-v0", 5000)])
+def test_max_episode_steps_is_honoured(env_id, default):
+    assert time_limits(sac_adg.make_env(sac_adg.Args(env_id=env_id))) == [default]
+    args = sac_adg.parse_args(["--env-id", env_id, "--max-episode-steps", "500", "--env-kwargs",
+                               '{"noise_std": 0.0}'])
+    env = sac_adg.make_env(args)
+    assert time_limits(env) == [500] and env.spec.max_episode_steps == 500
+    # with no noise and no motion the arm neither collides nor reaches its goal: only the limit ends it
+    env.reset(seed=0)
+    for step in range(1, 1000):
+        _, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        if terminated or truncated:
+            break
+    assert (step, terminated, truncated) == (500, False, True)
 
 
 # ---- smoke runs (subprocess, as typed by a user) ---------------------------------------------------
 @pytest.fixture(scope="module")
-def adaptive_run(tmp_path_factory):
-    pytest.importorskip("arm_env")
-    run_dir = tmp_path_factory.mktemp("sac") / "adaptive"
-    p = run(*ADAPTIVE, "--run-dir", str(run_dir))
-    assert p.returncode == 0, p.stderr
-    return run_dir
+def sac_runs(tmp_path_factory):
+    """Every smoke run of this file, side by side."""
+    root = tmp_path_factory.mktemp("sac")
+    runs = {"adaptive": root / "adaptive", "again": root / "again", "part": root / "part", "cont": root / "cont",
+            "fixed": root / "PlanarArm-v0__fixed0.9__s1", "increasing": root / "PlanarArmContinuing-v0__increasing__s1"}
+    run_many([*ADAPTIVE, "--total-steps", str(BUDGET), "--run-dir", str(runs["adaptive"])],
+             [*ADAPTIVE, "--total-steps", str(BUDGET), "--run-dir", str(runs["again"])],
+             [*ADAPTIVE, "--total-steps", "1100", "--run-dir", str(runs["part"])],
+             # continuing arm, a short time limit and a buffer smaller than the run: it wraps around
+             ["--gamma", "adaptive", "--seed", "2", "--env-id", "PlanarArmContinuing-v0", "--max-episode-steps", "60",
+              "--buffer-size", "1000", *TINY, "--total-steps", str(BUDGET), "--run-dir", str(runs["cont"])],
+             # the paper-literal one-Q-per-set path; default folder names
+             ["--gamma", "0.9", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-twin-q", *TINY,
+              "--total-steps", str(BUDGET), "--runs-root", str(root)],
+             ["--gamma", "increasing", "--seed", "1", "--env-id", "PlanarArmContinuing-v0", *TINY,
+              "--total-steps", str(BUDGET), "--runs-root", str(root)])
+    return runs
 
 
-def check_logs(run_dir, mode):
+def check_logs(run_dir, mode, budget=BUDGET):
     eps, ups = rows(run_dir / "episodes.csv"), rows(run_dir / "updates.csv")
-    for name, cols in (("episodes.csv", sac_adg.EPISODE_COLS), ("updates.csv", sac_adg.UPDATE_COLS)):
+    for name, cols in (("episodes.csv", sac_adg.EPISODE_COLUMNS), ("updates.csv", sac_adg.UPDATE_COLUMNS)):
         assert (run_dir / name).read_text().splitlines()[0] == ",".join(cols)
-    assert len(ups) == (1500 - 500) // 25
+    assert len(ups) == (budget - 500) // 25
+    assert [int(r["update"]) for r in ups] == list(range(25, budget - 500 + 1, 25))
+    assert [int(r["global_step"]) for r in ups] == [500 + int(r["update"]) for r in ups]
     assert all(float(r["gamma1"]) <= float(r["gamma2"]) for r in ups)
     assert all(r["goal_reached"] in "01" and r["collision"] in "01" and int(r["paths"]) >= 0 for r in eps)
-    final = json.loads((run_dir / "final.json").read_text())
-    assert final["total_steps"] == 1500 and final["episodes"] == min(len(eps), 100)
-    assert json.loads((run_dir / "args.json").read_text())["gamma"] == mode
+    final_path = run_dir / "final.json"
+    assert final_path.exists()
+    final = json.loads(final_path.read_text())
+    assert set(final) == FINAL_KEYS and final["total_steps"] == budget and final["updates"] == budget - 500
+    args = json.loads((run_dir / "args.json").read_text())
+    assert args["gamma"] == mode and args["total_steps"] == budget
     if mode != "adaptive":
-        assert all(r["gamma1"] == r["gamma2"] and r["adv2_mean"] == r["q_loss2"] == "" for r in ups)
+        assert all(r["gamma1"] == r["gamma2"] and r["adv2_mean"] == r["q_loss2"] == r["v_loss2"] == "" for r in ups)
     return eps, ups, final
 
 
-def test_adaptive_smoke_meets_and_drops_set_two(adaptive_run):
-    eps, ups, final = check_logs(adaptive_run, "adaptive")
+def check_sigma_and_eq12(ups, c, start=(0.5, 0.99)):
+    """Every logged sigma is Eq. 13 of the logged deltas (6 significant digits), and every logged move
+    of the discounts is Eq. 12 with the logged means and sigma, from the previous row's discounts."""
+    assert float(ups[0]["sigma"]) == 1.0
+    for prev, r in zip(ups, ups[1:]):
+        d_prev, d = float(prev["delta"]), float(r["delta"])
+        expected = 1 + abs(d_prev - d) / d
+        assert float(r["sigma"]) == pytest.approx(expected, rel=1e-5, abs=2e-5 * (d_prev + d) / d), r
+    assert any(float(r["sigma"]) > 1.0 for r in ups[1:])
+    g = start
+    for r in ups:
+        if r["adv2_mean"] != "":
+            g = adapt_discounts(*g, float(r["adv1_mean"]), float(r["adv2_mean"]), float(r["sigma"]), c)
+        assert (float(r["gamma1"]), float(r["gamma2"])) == pytest.approx(g, rel=1e-5), r
+        g = float(r["gamma1"]), float(r["gamma2"])  # from the logged (exact) values on
+
+
+def test_adaptive_smoke_meets_and_drops_set_two(sac_runs):
+    eps, ups, final = check_logs(sac_runs["adaptive"], "adaptive")
     assert len(eps) > 5
     g1, g2 = [float(r["gamma1"]) for r in ups], [float(r["gamma2"]) for r in ups]
     assert np.all(np.diff(g1) >= 0) and np.all(np.diff(g2) <= 0)       # gamma1 only rises, gamma2 only falls
     assert final["met_step"] is not None and final["gamma1"] == final["gamma2"]
-    before = [r for r in ups if int(r["global_step"]) < final["met_step"]]
+    assert final["met_step"] == 500 + final["met_update"]
+    before = [r for r in ups if int(r["global_step"]) <= final["met_step"]]
     after = [r for r in ups if int(r["global_step"]) > final["met_step"]]
-    assert before and after and all(r["q_loss2"] != "" for r in before)
+    assert before and after and all(r["q_loss2"] != "" and r["adv2_mean"] != "" for r in before)
     assert all(r["q_loss2"] == r["v_loss2"] == r["adv2_mean"] == "" and r["gamma1"] == r["gamma2"] for r in after)
+    check_sigma_and_eq12(ups, 0.1)
+    ckpt = torch.load(sac_runs["adaptive"] / "checkpoint.pt", weights_only=False)
+    assert ckpt["agent"] == "sac_adg" and {"actor", "qf", "vf", "vf_target", "optimizer", "env", "state", "args",
+                                           "log_sizes", "torch_rng"} <= set(ckpt)
+    assert ckpt["state"]["global_step"] == BUDGET and ckpt["state"]["met_step"] == final["met_step"]
+    assert [tuple(w.shape) for w in ckpt["qf"].values()] == [(4, 8, 32), (4, 32, 32), (4, 32, 1),  # --hidden 32,32
+                                                             (4, 1, 32), (4, 1, 32), (4, 1, 1)]  # 2 sets x 2 twins
 
 
-@pytest.mark.parametrize("gamma,env_id", [("0.9", "PlanarArm-v0"), ("increasing", "PlanarArmContinuing-v0")])
-def test_fixed_and_increasing_smoke(gamma, env_id, tmp_path):
-    pytest.importorskip("arm_env")
-    extra = ["--no-twin-q"] if gamma == "0.9" else []                 # the paper-literal one-Q-per-set path
-    p = run("--gamma", gamma, "--seed", "1", "--env-id", env_id, *TINY, *extra, "--runs-root", str(tmp_path))
-    assert p.returncode == 0, p.stderr
-    mode = "fixed0.9" if gamma == "0.9" else gamma
-    eps, ups, final = check_logs(tmp_path / f"{env_id}__{mode}__s1", float(gamma) if gamma == "0.9" else gamma)
-    if gamma == "increasing":                                           # Eq. 23 once per interval
-        g = [float(r["gamma1"]) for r in ups]
-        assert g[0] == pytest.approx(0.51) and g[1] == pytest.approx(1 - 0.98 * 0.49)
+def test_fixed_smoke(sac_runs):
+    eps, _, _ = check_logs(sac_runs["fixed"], "0.9")
+    assert eps and all(int(r["length"]) <= 100 for r in eps)  # the episodic arm's default limit
+    args = json.loads((sac_runs["fixed"] / "args.json").read_text())
+    assert args["twin_q"] is False and args["run_dir"] == str(sac_runs["fixed"])
+    qf = torch.load(sac_runs["fixed"] / "checkpoint.pt", weights_only=False)["qf"]
+    assert qf["weights.0"].shape[0] == 1  # one set, one Q net
 
 
-def test_continuing_adaptive_smoke_and_bootstrap_rows(tmp_path):
-    """Continuing arm with a short time limit: the buffer holds `terminated` only for collisions,
-    and a truncated step's next_obs is the true final observation, not the reset one."""
-    pytest.importorskip("arm_env")
-    run_dir = tmp_path / "cont"
-    p = run("--gamma", "adaptive", "--seed", "2", "--env-id", "PlanarArmContinuing-v0", "--max-episode-steps",
-            "60", *TINY, "--run-dir", str(run_dir))
-    assert p.returncode == 0, p.stderr
-    check_logs(run_dir, "adaptive")
-    buf = torch.load(run_dir / "checkpoint.pt", weights_only=False)["buffer"]
+def test_increasing_smoke(sac_runs):
+    _, ups, _ = check_logs(sac_runs["increasing"], "increasing")
+    g = [float(r["gamma1"]) for r in ups]                               # Eq. 23 once per interval
+    expected = [0.51]
+    for _ in g[1:]:
+        expected.append(increase_discount(expected[-1]))
+    assert g == pytest.approx(expected, rel=1e-12)
+
+
+def test_continuing_smoke_time_limit_and_replay_rows(sac_runs):
+    """Continuing arm, --max-episode-steps 60, --buffer-size 1000: every episode a collision does not
+    end runs exactly 60 steps; in the replay memory (checkpoint["state"]["replay"], row (step - 1) mod
+    1000) the buffer holds `terminated` only for collisions, and a truncated step's next_obs is the
+    true final observation, not the reset one."""
+    run_dir = sac_runs["cont"]
+    eps, _, _ = check_logs(run_dir, "adaptive")
+    assert all(int(r["length"]) == 60 for r in eps if r["collision"] == "0")
+    assert all(int(r["length"]) <= 60 for r in eps)
+    assert any(r["collision"] == "0" for r in eps) and any(r["collision"] == "1" for r in eps)
+    assert sum(int(r["length"]) for r in eps) <= BUDGET
+    buf = torch.load(run_dir / "checkpoint.pt", weights_only=False)["state"]["replay"]
+    assert buf.shape[0] == 1000
     n_obs = (buf.shape[1] - 4) // 2                                       # obs | 2 actions | r | term | next
-    obs, term, next_obs = buf[:, :n_obs], buf[:, n_obs + 3], buf[:, n_obs + 4:]
-    ends = {int(r["global_step"]) - 1: r for r in rows(run_dir / "episodes.csv")}  # buffer row of each end
-    assert any(r["collision"] == "0" for r in ends.values()) and any(r["collision"] == "1" for r in ends.values())
-    for t in range(len(buf) - 1):
-        if t in ends:
-            assert term[t] == float(ends[t]["collision"])                # truncation is not terminal
-            assert not np.array_equal(next_obs[t], obs[t + 1])          # reset obs is not the successor
+    row = {s: buf[(s - 1) % 1000] for s in range(BUDGET - 999, BUDGET + 1)}  # the steps still held
+    ends = {int(r["global_step"]): r for r in eps}
+    assert any(s in ends for s in row)
+    for s in range(BUDGET - 999, BUDGET):
+        obs_next, term, next_obs = row[s + 1][:n_obs], row[s][n_obs + 3], row[s][n_obs + 4:]
+        if s in ends:
+            assert term == float(ends[s]["collision"])                   # truncation is not terminal
+            assert not np.array_equal(next_obs, obs_next)               # the reset obs is not the successor
         else:
-            assert term[t] == 0 and np.array_equal(next_obs[t], obs[t + 1])
+            assert term == 0 and np.array_equal(next_obs, obs_next)
+        assert np.all(np.abs(row[s][n_obs:n_obs + 2]) <= 1.0)          # the action, in its box
 
 
-def test_same_seed_same_logs(adaptive_run, tmp_path):
-    p = run(*ADAPTIVE, "--run-dir", str(tmp_path / "again"))
+def test_same_seed_same_logs(sac_runs):
+    assert_same_run(sac_runs["again"], sac_runs["adaptive"])
+
+
+def test_resume_equals_uninterrupted(sac_runs):
+    """A finished 1100-step run (past the meeting point), extended by --resume --total-steps 1500."""
+    run_dir = sac_runs["part"]
+    final_path = run_dir / "final.json"
+    assert final_path.exists() and json.loads(final_path.read_text())["total_steps"] == 1100
+    assert json.loads((run_dir / "args.json").read_text())["total_steps"] == 1100
+    p = run("--resume", "--run-dir", str(run_dir), "--total-steps", str(BUDGET), "--no-progress")
     assert p.returncode == 0, p.stderr
-    assert rows(tmp_path / "again" / "episodes.csv") == rows(adaptive_run / "episodes.csv")
-    assert without_sps(tmp_path / "again" / "updates.csv") == without_sps(adaptive_run / "updates.csv")
+    assert json.loads((run_dir / "args.json").read_text())["total_steps"] == BUDGET
+    assert_same_run(run_dir, sac_runs["adaptive"])
 
 
-def test_resume_equals_uninterrupted(adaptive_run, tmp_path):
-    """Stop after 1100 steps (past the meeting point), then --resume to 1500."""
-    run_dir = tmp_path / "resumed"
-    argv = [*ADAPTIVE, "--run-dir", str(run_dir)]
-    assert run(*argv, "--total-steps", "1100").returncode == 0         # the last --total-steps wins
-    assert not (run_dir / "final.json").exists() or json.loads((run_dir / "final.json").read_text())["total_steps"] == 1100
-    assert run(*argv, "--resume").returncode == 0
-    assert rows(run_dir / "episodes.csv") == rows(adaptive_run / "episodes.csv")
-    assert without_sps(run_dir / "updates.csv") == without_sps(adaptive_run / "updates.csv")
-    final, ref = (json.loads((d / "final.json").read_text()) for d in (run_dir, adaptive_run))
-    assert {k: v for k, v in final.items() if k != "wall_time"} == {k: v for k, v in ref.items() if k != "wall_time"}
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory):
+    def run_folder(argv):
+        return sac_adg.RunFolder(sac_adg.parse_args(argv))
+
+    return interrupt_and_resume(tmp_path_factory.mktemp("signals"), "sac_adg.py",
+                                [*ADAPTIVE, "--total-steps", str(BUDGET)], BUDGET, run_folder,
+                                (("99999,99" + ",0" * 12 + "\n") * 20000, "99999,1.0,1,0,0,0\n" * 20000))
 
 
-def test_ctrl_c_saves_and_resume_equals_uninterrupted(adaptive_run, tmp_path):
-    run_dir = tmp_path / "interrupted"
-    proc = subprocess.Popen([sys.executable, "sac_adg.py", *ADAPTIVE, "--run-dir", str(run_dir)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(rows(run_dir / "updates.csv") if (run_dir / "updates.csv").exists() else []) < 3:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "interrupted" in out and not (run_dir / "final.json").exists() and (run_dir / "checkpoint.pt").exists()
-    p = run(*ADAPTIVE, "--run-dir", str(run_dir), "--resume")
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrupted, sac_runs):
+    """Stopped right after the first logged row, wherever it then is: exit 128 + signal, one line, a
+    checkpoint that matches the logs, no final.json; --resume (SIGINT: --total-steps 1500, SIGTERM:
+    none, keeping the run's 1500) equals the unbroken run, rows logged after the checkpoint dropped."""
+    info = interrupted[sig]
+    assert info["returncode"] == code, info["stderr"]
+    lines = info["stderr"].strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("interrupted:") and "--resume" in lines[0], info["stderr"]
+    assert info["checkpoint"] and not info["final"]
+    ckpt = info["ckpt"]
+    state = ckpt["state"]
+    assert 500 + 25 <= state["global_step"] <= BUDGET and state["update"] == state["global_step"] - 500
+    assert len(info["rows"]) == state["update"] // 25 >= 1
+    assert ckpt["log_sizes"] == info["sizes"] and f"step {state['global_step']} " in lines[0]
+    if sig == signal.SIGTERM:
+        assert info["budget_kept"] == BUDGET
+    assert_same_run(info["dir"], sac_runs["adaptive"])
+    args = json.loads((info["dir"] / "args.json").read_text())
+    assert args["total_steps"] == BUDGET
+
+
+def test_resume_without_total_steps_keeps_the_runs_budget(tmp_path):
+    """A finished 150-step run resumed with no --total-steps: nothing more is run (not the default
+    60,000), final.json and args.json keep 150."""
+    run_dir = tmp_path / "run"
+    first = tiny_sac(run_dir)
+    logs = snapshot(run_dir)
+    assert sac_adg.RunFolder(sac_adg.parse_args(["--resume", "--run-dir", str(run_dir)])).args.total_steps == 150
+    final = sac_adg.main(["--resume", "--run-dir", str(run_dir), "--no-progress"])
+    assert final == first and final["total_steps"] == 150
+    assert json.loads((run_dir / "args.json").read_text())["total_steps"] == 150
+    assert all(snapshot(run_dir)[name] == logs[name] for name in ("episodes.csv", "updates.csv", "final.json"))
+
+
+def test_signal_handlers_are_restored(tmp_path):
+    def mine(signum, frame):
+        pass
+
+    old_int = signal.getsignal(signal.SIGINT)
+    old_term = signal.signal(signal.SIGTERM, mine)
+    try:
+        before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+        tiny_sac(tmp_path / "run", total_steps=110)
+        assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
+
+
+def test_existing_run_needs_resume(sac_runs, capsys):
+    before = snapshot(sac_runs["adaptive"])
+    assert_one_line_error(capsys, [*ADAPTIVE, "--run-dir", str(sac_runs["adaptive"])], "--resume",
+                          main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert snapshot(sac_runs["adaptive"]) == before
+
+
+def test_play_writes_png_and_gif(sac_runs, tmp_path):
+    run_dir = tmp_path / "play"
+    shutil.copytree(sac_runs["adaptive"], run_dir)  # play.py writes beside the checkpoint
+    p = subprocess.run([sys.executable, "play.py", str(run_dir / "checkpoint.pt"), "--episodes", "1"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert rows(run_dir / "episodes.csv") == rows(adaptive_run / "episodes.csv")
-    assert without_sps(run_dir / "updates.csv") == without_sps(adaptive_run / "updates.csv")
-
-
-def test_existing_run_needs_resume(adaptive_run, capsys):
-    with pytest.raises(SystemExit) as e:
-        sac_adg.main([*ADAPTIVE, "--run-dir", str(adaptive_run)])
-    assert e.value.code == 2 and "--resume" in capsys.readouterr().err
-
-
-def test_play_writes_png_and_gif(adaptive_run):
-    p = run("--play", str(adaptive_run / "checkpoint.pt"), "--play-episodes", "1")
-    assert p.returncode == 0, p.stderr
-    assert (adaptive_run / "play.png").stat().st_size > 1000 and (adaptive_run / "play.gif").stat().st_size > 1000
+    assert (run_dir / "play.png").stat().st_size > 1000 and (run_dir / "play.gif").stat().st_size > 1000
 
 
 # ---- learning checks (slow) ------------------------------------------------------------------
+def learning_summary(run_dir):
+    """final.json, and the goal-reached ratio over the last 100 episodes."""
+    final = json.loads((run_dir / "final.json").read_text())
+    goals = [int(r["goal_reached"]) for r in rows(run_dir / "episodes.csv")[-100:]]
+    return final, float(np.mean(goals))
+
+
 @pytest.mark.slow
 def test_fixed_098_learns_the_episodic_arm(tmp_path):
-    pytest.importorskip("arm_env")
     p = run("--gamma", "0.98", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-progress", "--run-dir",
             str(tmp_path / "f"), timeout=4 * 3600)
     assert p.returncode == 0, p.stderr
-    final = json.loads((tmp_path / "f" / "final.json").read_text())
-    assert final["episodes"] == 100 and final["success_ratio"] >= 0.8, final
+    final, success = learning_summary(tmp_path / "f")
+    assert final["total_steps"] == 60_000 and success >= 0.8, (final, success)
 
 
 @pytest.mark.slow
 def test_adaptive_meets_on_the_episodic_arm(tmp_path):
-    pytest.importorskip("arm_env")
     p = run("--gamma", "adaptive", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-progress", "--run-dir",
             str(tmp_path / "a"), timeout=4 * 3600)
     assert p.returncode == 0, p.stderr

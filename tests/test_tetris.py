@@ -1,3 +1,8 @@
+import pickle
+import re
+import warnings
+from pathlib import Path
+
 import gymnasium
 import numpy as np
 import pytest
@@ -153,6 +158,125 @@ def test_bad_input_raises_clear_errors():
         TetrisEnv(randomizer="nes")
     with pytest.raises(ValueError, match="num_envs"):
         TetrisVectorEnv(0)
+
+
+# Floats are rejected even when integral (the rule is "an integer", not "an integral value");
+# bools too: True is an int to Python, but never a meaningful piece or action.
+NON_INTEGERS = [2.7, 3.5, 3.0, np.float64(3.0), np.float32(1.0), np.array(3.0), np.array([2.0]),
+                True, np.bool_(False), "3", None, [3.0], [1, 2]]
+INTEGERS = [3, np.int64(3), np.int32(3), np.uint8(3), np.array(3), np.array([3]), np.array([[3]], np.int16), [3]]
+
+
+@pytest.mark.parametrize("bad", NON_INTEGERS, ids=repr)
+def test_non_integers_raise_instead_of_truncating(bad):
+    empty = np.zeros((ROWS, COLS), np.uint8)
+    for call, name in [(lambda: decode_action(bad, T), "action"), (lambda: decode_action(0, bad), "piece"),
+                       (lambda: place(empty, bad, 0, 0), "piece"), (lambda: place(empty, T, bad, 0), "rotation"),
+                       (lambda: place(empty, T, 0, bad), "column")]:
+        with pytest.raises(ValueError, match=f"{name} must be an integer"):
+            call()
+    env = TetrisEnv()
+    env.reset(seed=0)
+    board, piece = env.board.copy(), env.piece
+    with pytest.raises(ValueError, match="action must be an integer"):
+        env.step(bad)
+    assert (env.board == board).all() and env.piece == piece  # nothing moved, no piece drawn
+
+
+@pytest.mark.parametrize("good", INTEGERS, ids=repr)
+def test_python_and_numpy_integers_are_accepted(good):
+    # Discrete.sample() gives np.int64, stable-baselines3 may pass a 0-d or 1-element array
+    empty = np.zeros((ROWS, COLS), np.uint8)
+    assert decode_action(good, T) == decode_action(3, T) and decode_action(9, good) == decode_action(9, 3)
+    expected = place(empty, 3, 1, 3)
+    for args in [(good, 1, 3), (3, np.int64(1), good), (np.array(3), np.uint8(1), 3)]:
+        after, lines, over = place(empty, *args)
+        assert (after == expected[0]).all() and (lines, over) == expected[1:]
+    a, b = TetrisEnv(), TetrisEnv()
+    a.reset(seed=0), b.reset(seed=0)
+    ra, rb = a.step(good), b.step(3)
+    assert (ra[0] == rb[0]).all() and ra[1:] == rb[1:]
+
+
+def test_vector_env_rejects_float_actions_and_takes_any_integer_dtype():
+    envs = TetrisVectorEnv(4)
+    envs.reset(seed=0)
+    state = pickle.dumps(envs)
+    for bad in [np.full(4, 3.0), [1.0, 2.0, 3.0, 4.0], np.array([1, 2, 3, 4.5]), np.zeros(4, bool)]:
+        with pytest.raises(ValueError, match="actions must be an integer array"):
+            envs.step(bad)
+    assert pickle.dumps(envs) == state  # rejected before anything moved
+    results = []
+    for actions in [np.array([1, 9, 20, 35]), [1, 9, 20, 35], np.array([1, 9, 20, 35], np.uint8),
+                    np.array([1, 9, 20, 35], np.int32)]:
+        copy = pickle.loads(state)
+        results.append(copy.step(actions))
+    for r in results[1:]:
+        for x, y in zip(r[:4], results[0][:4]):
+            assert (x == y).all()
+
+
+def test_step_after_game_over_warns_once_then_plays_as_before():
+    env = TetrisEnv()
+    env.reset(seed=0)
+    env.board, env.piece = board_column(4, 0), O  # blocks every spawn: the next step loses
+    assert env.step(0)[2]
+    twin = pickle.loads(pickle.dumps(env))
+    twin._steps_beyond_end = None  # the same state, not known to be over: no warning
+    with pytest.warns(UserWarning, match="already returned terminated = True"):
+        result = env.step(5)
+    expected = twin.step(5)
+    assert (result[0] == expected[0]).all() and result[1:] == expected[1:]  # nothing else changed
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.step(5)  # once per game, as CartPole
+        env.reset()
+        env.step(5)  # reset cleared the game over
+
+
+@pytest.mark.parametrize("render_mode", ["rgb_array", "ansi"])
+def test_vector_env_renders_every_board_like_sync(render_mode):
+    batched = gymnasium.make_vec("Tetris-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                                 render_mode=render_mode)
+    sync = gymnasium.make_vec("Tetris-v0", num_envs=4, vectorization_mode="sync", render_mode=render_mode,
+                              vector_kwargs={"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP})
+    assert isinstance(batched, TetrisVectorEnv) and batched.render_mode == sync.render_mode == render_mode
+    batched.reset(seed=7), sync.reset(seed=7)
+    rng, games = np.random.default_rng(0), 0
+    for _ in range(60):
+        actions = rng.integers(0, 36, 4)
+        games += batched.step(actions)[2].sum()
+        sync.step(actions)
+    assert games > 0  # some boards were reset along the way
+    frames, expected = batched.render(), sync.render()
+    assert isinstance(frames, tuple) and len(frames) == 4
+    for frame, other in zip(frames, expected):
+        assert (np.asarray(frame) == np.asarray(other)).all()
+    assert len({str(f) for f in frames}) > 1  # four different boards, not one frame four times
+    assert TetrisVectorEnv(2).render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        TetrisVectorEnv(2, render_mode="human")
+
+
+def test_env_files_share_one_convention():
+    """Both env classes document themselves in Gymnasium's classic-control sections, in order,
+    with Markdown single backticks; both files import and register alike."""
+    import arm_env
+
+    sections = ["## Description", "## Action Space", "## Observation Space", "## Rewards",
+                "## Starting State", "## Episode End", "## Arguments"]
+    for cls in (TetrisEnv, arm_env.ArmEnv):
+        found = re.findall(r"^\s*(## [A-Z][A-Za-z ]+)$", cls.__doc__, re.M)
+        assert found[:len(sections)] == sections, cls
+    root = Path(__file__).resolve().parents[1]
+    for name in ("tetris.py", "arm_env.py"):
+        source = (root / name).read_text()
+        assert "``" not in source, name
+        assert "import gymnasium as gym\n" in source and "from gymnasium import spaces\n" in source
+        assert re.search(r"^def _register\(\):\n(.*\n)*?.*if .* not in gym\.registry:\n\s+gym\.register\(id=",
+                         source, re.M), name
+        assert re.search(r"^_register\(\)$", source, re.M), name
+    assert not hasattr(TetrisVectorEnv, "boards")  # removed: nothing used it
 
 
 def pieces_after(seed, n=200, randomizer="uniform"):

@@ -1,0 +1,125 @@
+"""Watch a trained agent play: a run folder or its checkpoint.pt, from ppo_adg.py or sac_adg.py.
+
+    python play.py runs/Tetris-v0__adaptive__s1          # Tetris, one greedy game as ANSI text
+    python play.py runs/PlanarArm-v0__adaptive__s1       # the arm: play.png and play.gif in the run folder
+
+A ppo_adg.py checkpoint plays one game with the most probable action at every step, drawn in the
+terminal where the env renders text. A sac_adg.py checkpoint renders episodes of its deterministic
+policy (the tanh of the mean action) to a PNG strip of 6 frames per episode and, with pillow (a
+matplotlib dependency), a GIF, written beside the checkpoint.
+"""
+import argparse
+import math
+import os
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+
+def play_ppo(checkpoint, seed, delay=0.05):
+    """One greedy game of a ppo_adg.py checkpoint; returns (return, lines, steps)."""
+    import ppo_adg
+    env_id = checkpoint["args"]["env_id"]
+    ppo_adg.make_envs(env_id, 1).close()  # registers and checks the id as training did
+    env = gym.make(env_id)
+    if "ansi" in env.metadata.get("render_modes", []):
+        env = gym.make(env_id, render_mode="ansi")
+    hidden = [int(h) for h in checkpoint["args"]["hidden"].split(",")]
+    actor = ppo_adg.mlp(int(np.prod(env.observation_space.shape)), hidden, env.action_space.n, 0.01)
+    actor.load_state_dict(checkpoint["actor"])
+    (obs, _), total, lines, steps, done = env.reset(seed=seed), 0.0, 0, 0, False
+    while not done:
+        with torch.no_grad():
+            action = int(actor(torch.as_tensor(obs[None], dtype=torch.float32)).argmax())
+        obs, reward, terminated, truncated, info = env.step(action)
+        total, lines, steps, done = total + reward, lines + int(info.get("lines", 0)), steps + 1, terminated or truncated
+        frame = env.render() if env.render_mode == "ansi" else ""
+        print(f"\x1b[H\x1b[2J{frame}step {steps}  return {total:g}  lines {lines}", flush=True)
+        time.sleep(delay)
+    env.close()
+    return total, lines, steps
+
+
+def play_sac(checkpoint, out_dir, episodes=3):
+    """Render `episodes` episodes of a sac_adg.py checkpoint to out_dir/play.png (and play.gif)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+
+    import sac_adg
+    saved = sac_adg.Args(**checkpoint["args"])
+    env = sac_adg.make_env(saved, render_mode="rgb_array")
+    actor = sac_adg.Actor(env.observation_space.shape[0], env.action_space.shape[0],
+                          [int(h) for h in saved.hidden.split(",")], env.action_space.low, env.action_space.high)
+    actor.load_state_dict(checkpoint["actor"])
+    runs = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=saved.seed + 10_000 + episode)
+        frames, done = [env.render()], False
+        while not done and len(frames) <= 300:  # a continuing episode runs for thousands of steps
+            obs, _, terminated, truncated, _ = env.step(actor.act(obs, deterministic=True))
+            frames.append(env.render())
+            done = terminated or truncated
+        runs.append(frames)
+    out = os.path.join(out_dir, "play")
+    fig, axes = plt.subplots(len(runs), 6, figsize=(12, 2 * len(runs)), squeeze=False)
+    for row, frames in zip(axes, runs):
+        for ax, i in zip(row, np.linspace(0, len(frames) - 1, 6).astype(int)):
+            ax.imshow(frames[i])
+            ax.set_axis_off()
+            ax.set_title(f"t={i}", fontsize=8)
+    fig.savefig(out + ".png", dpi=80, bbox_inches="tight")
+    written = [out + ".png"]
+    if animation.writers.is_available("pillow"):
+        frames = [frame for episode_frames in runs for frame in episode_frames]
+        frames = frames[::math.ceil(len(frames) / 300)]  # at most 300 frames
+        fig, ax = plt.subplots(figsize=(3, 3))
+        image = ax.imshow(frames[0])
+        ax.set_axis_off()
+        anim = animation.FuncAnimation(fig, lambda i: [image.set_data(frames[i])], frames=len(frames))
+        anim.save(out + ".gif", writer=animation.PillowWriter(fps=20), dpi=60)
+        written.append(out + ".gif")
+    plt.close("all")
+    print("wrote", " and ".join(written))
+    return written
+
+
+def play(path, seed=1, episodes=3):
+    """Play the checkpoint at `path` (a checkpoint.pt or its run folder) with the agent that made it.
+    Raises ValueError (one line) for anything that is not such a checkpoint."""
+    path = os.path.join(path, "checkpoint.pt") if os.path.isdir(path) else path
+    if not os.path.isfile(path):
+        raise ValueError(f"no checkpoint at {path}")
+    try:
+        checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+    except Exception as e:  # noqa: BLE001 (any unreadable file is the same one-line error)
+        raise ValueError(f"cannot read {path}: {e}") from None
+    agent = checkpoint.get("agent") if isinstance(checkpoint, dict) else None
+    if agent == "ppo_adg":
+        return play_ppo(checkpoint, seed)
+    if agent == "sac_adg":
+        return play_sac(checkpoint, os.path.dirname(os.path.abspath(path)), episodes)
+    raise ValueError(f"{path} is not a checkpoint of ppo_adg.py or sac_adg.py")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("checkpoint", help="a run folder or its checkpoint.pt")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the game's pieces / the first episode")
+    parser.add_argument("--episodes", type=int, default=3, help="episodes rendered (sac_adg.py checkpoints)")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error("--episodes must be >= 1")
+    try:
+        return play(args.checkpoint, args.seed, args.episodes)
+    except ValueError as e:
+        print(f"play.py: error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""Tests of play.py: it plays a checkpoint of either agent (a run folder or its checkpoint.pt) and
+turns anything else into one error line and exit status 2."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import play  # noqa: E402
+import ppo_adg  # noqa: E402
+import sac_adg  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A one-update Tetris run of ppo_adg.py and a short episodic-arm run of sac_adg.py, in-process."""
+    root = tmp_path_factory.mktemp("play")
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    try:
+        ppo_adg.train(ppo_adg.Args(env_id="Tetris-v0", num_envs=16, num_steps=32, hidden="32,32", total_steps=512,
+                                   run_dir=str(root / "ppo"), progress=False))
+        sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", total_steps=150, learning_starts=100, adapt_every=25,
+                                   hidden="16", batch_size=32, buffer_size=1000, run_dir=str(root / "sac"),
+                                   progress=False))
+    finally:
+        torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
+    return {"ppo": root / "ppo", "sac": root / "sac"}
+
+
+def assert_play_error(capsys, argv, *words):
+    with pytest.raises(SystemExit) as e:
+        play.main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("play.py: error: ") and "Traceback" not in err, err
+    for word in words:
+        assert word in lines[0], (word, err)
+
+
+# ---- both agents' checkpoints play ------------------------------------------------------------
+def test_ppo_run_folder_plays_one_greedy_game(runs, capsys):
+    total, lines, steps = play.main([str(runs["ppo"]), "--seed", "3"])  # the folder, not the file
+    out = capsys.readouterr().out
+    assert steps >= 1 and f"step {steps}  return {total:g}  lines {lines}" in out
+    assert "|" in out  # the board, drawn as ANSI text
+    assert (total == -1) if lines == 0 else (total >= lines - 1)  # a Tetris game ends in a game over (-1)
+    # greedy and seeded: the same game again
+    ckpt = torch.load(runs["ppo"] / "checkpoint.pt", weights_only=False)
+    assert play.play_ppo(ckpt, 3, delay=0) == (total, lines, steps)
+
+
+def test_sac_checkpoint_writes_png_and_gif_beside_it(runs, capsys):
+    written = play.main([str(runs["sac"] / "checkpoint.pt"), "--episodes", "2"])
+    png, gif = runs["sac"] / "play.png", runs["sac"] / "play.gif"
+    assert [Path(p) for p in written] == [png, gif]
+    assert png.stat().st_size > 1000 and gif.stat().st_size > 1000
+    assert "wrote" in capsys.readouterr().out
+    from PIL import Image
+    with Image.open(gif) as image:
+        assert image.n_frames > 2  # an animation, not one frame
+
+
+# ---- anything else: one line, exit 2 ----------------------------------------------------------
+def test_nonexistent_path_from_the_shell(tmp_path):
+    missing = tmp_path / "no_such_run"
+    p = subprocess.run([sys.executable, "play.py", str(missing)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("play.py: error:") and str(missing) in lines[0], p.stderr
+
+
+def test_folder_without_checkpoint(tmp_path, capsys):
+    (tmp_path / "updates.csv").write_text("global_step\n")
+    assert_play_error(capsys, [str(tmp_path)], "no checkpoint", str(tmp_path / "checkpoint.pt"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["updates.csv"]
+
+
+def test_file_that_is_not_a_checkpoint(tmp_path, capsys):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a checkpoint\n")
+    assert_play_error(capsys, [str(text)], "cannot read", str(text))
+    assert not (tmp_path / "play.png").exists()
+
+
+@pytest.mark.parametrize("content", [{"actor": {}}, {"agent": "dqn"}, [1, 2, 3]])
+def test_torch_file_of_no_agent(content, tmp_path, capsys):
+    path = tmp_path / "checkpoint.pt"
+    torch.save(content, path)
+    assert_play_error(capsys, [str(tmp_path)], "not a checkpoint of ppo_adg.py or sac_adg.py")
+    assert not (tmp_path / "play.png").exists()
