@@ -52,6 +52,7 @@ class Args:
     vf_coef: float = arg(0.5, "weight of the critic losses")
     max_grad_norm: float = arg(0.5, "gradient-norm clip, per network")
     gae_lambda: float = arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
+    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc': the T-step return G_t(gamma_i) (ablation)")
     norm_adv: bool = arg(True, "normalise A(gamma1) per minibatch for the policy loss")
     hidden: str = arg("128,128", "hidden layer sizes of the actor and of each critic, comma-separated")
     gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
@@ -83,6 +84,8 @@ def parse_gamma(text):
 def check_args(args):
     """Raise UserError naming the first bad argument, so a run never starts on one."""
     parse_gamma(args.gamma)
+    if args.critic_target not in ("td", "mc"):
+        raise UserError(f"--critic-target must be 'td' or 'mc', got {args.critic_target!r}")
     if not all(h.strip().isdigit() and int(h) > 0 for h in str(args.hidden).split(",")):
         raise UserError(f"--hidden must be comma-separated positive integers like 128,128, got {args.hidden!r}")
     if args.total_steps is None and not args.resume:
@@ -196,7 +199,8 @@ def make_envs(env_id, num_envs, max_episode_steps=None):
 
 # ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
 EPISODE_COLUMNS = ["global_step", "episode_return", "lines", "length"]
-UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean",
+UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
+                  "adv1_mean", "adv2_mean",
                   "policy_loss", "value_loss1", "value_loss2", "entropy", "approx_kl", "sps"]
 
 
@@ -243,8 +247,7 @@ class RunFolder:
         self.args = dataclasses.replace(args, run_dir=self.dir)
 
     def open_logs(self):
-        """Make the folder, write args.json (the arguments in force), open the logs, return their CSV
-        writers. A resume cuts each log back to its checkpoint size: its logs equal an unbroken run's."""
+        """Make the folder, args.json and the logs (a resume cuts them to their checkpoint size)."""
         os.makedirs(self.dir, exist_ok=True)
         with open(os.path.join(self.dir, "args.json"), "w") as f:
             json.dump(dataclasses.asdict(self.args), f, indent=2)
@@ -430,9 +433,9 @@ def train(args):
             def adv_of(i, gamma, lam=args.gae_lambda):
                 """Eq. 18 for critic i + 1 at discount gamma (a cut's bootstrap joins its reward)."""
                 return advantages(rew_buf + gamma * boot_buf[i], val_buf[i], last_values[i], done_buf, gamma, lam)
-
-            adv1_mean = adv2_mean = ""  # raw batch means, compared while two critics train
-            if len(critics) == 2:
+            adv_gammas, adv1_mean, adv2_mean = ["", ""], "", ""  # compared while two critics train
+            if len(critics) == 2:  # raw batch means, and the discounts they are measured at
+                adv_gammas = [state.gamma1, state.gamma2]
                 adv1_mean, adv2_mean = float(adv_of(0, state.gamma1).mean()), float(adv_of(1, state.gamma2).mean())
 
             # ---- A1 lines 7-13: move the discounts (Eq. 12; Eq. 23 for the increasing baseline) ----
@@ -450,9 +453,10 @@ def train(args):
 
             # ---- A1 lines 14-15: PPO on A(gamma1), with the gamma1 just set ----
             adv1 = adv_of(0, state.gamma1)
-            # Each critic regresses on its own G_t(gamma_i) = A_t(gamma_i) + V(s_t), the T-step
-            # return of Algorithm A1 line 5 (a departure from Eq. 17's one-step target).
-            targets = [adv1 + val_buf[0]] + ([adv_of(1, state.gamma2) + val_buf[1]] if len(critics) == 2 else [])
+            # Eq. 17: each critic regresses on r + gamma_i V_psi_i(s') at its gamma_i as just set (lam = 0:
+            # no bootstrap past a game over, V(final obs) past a time-limit cut); 'mc': on G_t(gamma_i).
+            lam = 0.0 if args.critic_target == "td" else args.gae_lambda
+            targets = [adv_of(i, (state.gamma1, state.gamma2)[i], lam) + val_buf[i] for i in range(len(critics))]
             rollout = [torch.as_tensor(obs_buf.reshape((T * N,) + obs_shape), dtype=torch.float32),
                        torch.as_tensor(act_buf.reshape(-1)), torch.as_tensor(logp_buf.reshape(-1)),
                        torch.as_tensor(adv1.reshape(-1), dtype=torch.float32),
@@ -463,7 +467,7 @@ def train(args):
             dt = time.time() - t0
             state.wall_time += dt
             updates_csv.writerow([state.global_step, state.update, state.gamma1, state.gamma2, sigma, delta,
-                                  adv1_mean, adv2_mean, losses["policy_loss"], losses["value_loss1"],
+                                  *adv_gammas, adv1_mean, adv2_mean, losses["policy_loss"], losses["value_loss1"],
                                   losses.get("value_loss2", ""), losses["entropy"], losses["approx_kl"],
                                   round(T * N / dt, 1)])
             run.flush_logs()

@@ -123,8 +123,8 @@ def parse_args(argv=None):
 def correction(delta_prev, delta, eps=1e-8):
     """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t, which damps the step of Eq. 12 while
     the critic's TD error still moves a lot. sigma = 1 on the first update (delta_prev is None);
-    delta is floored at eps so sigma stays finite as delta -> 0. Here delta is the batch mean of
-    Q_theta1's squared TD error."""
+    delta is floored at eps so sigma stays finite as delta -> 0. Here delta is V_psi1's squared
+    one-step TD error, averaged over the adaptation interval's batches."""
     if delta_prev is None:
         return 1.0
     return 1.0 + abs(delta_prev - delta) / max(delta, eps)
@@ -233,7 +233,8 @@ def make_env(args, render_mode=None):
 
 # ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
 EPISODE_COLUMNS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
-UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv1_mean", "adv2_mean",
+UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
+                  "adv1_mean", "adv2_mean",
                   "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
 
 
@@ -250,6 +251,7 @@ class LoopState:
     ep_goal: bool = False
     recent: deque = field(default_factory=lambda: deque(maxlen=100))  # (goal reached, paths) of the last episodes
     delta_prev: float | None = None  # Eq. 13's delta_{t-1}
+    delta_sum: float = 0.0  # of the batch deltas in the current adaptation interval
     met_update: int | None = None  # the gradient step at which gamma1 met gamma2
     met_step: int | None = None
     update: int = 0
@@ -384,8 +386,7 @@ def train(args):
                           replay=np.zeros((args.buffer_size, 2 * n_obs + n_act + 2), np.float32))
     episodes_csv, updates_csv = run.open_logs()
     gammas = torch.tensor([[state.gamma1], [state.gamma2]][:1 if state.met_update else n_sets])  # sets training
-    bar = tqdm(total=args.total_steps, initial=state.global_step, unit="step", disable=not args.progress,
-               mininterval=1.0)
+    bar = tqdm(total=args.total_steps, initial=state.global_step, unit="step", disable=not args.progress, mininterval=1)
     t_start = t_log = t_checkpoint = time.monotonic()
     step_log, wall_before = state.global_step, state.wall_time
     with run.stop_signals() as stopped_by:
@@ -421,15 +422,18 @@ def train(args):
                 with torch.no_grad():
                     v_next = vf_target(b_next, k)
                 q = qf(torch.cat([b_obs, b_act], 1), k * n_q).view(k, n_q, -1)  # set x twin x batch
-                # Departure (--no-twin-q: the paper's one Q_theta_i per set): the minimum of two Q nets
-                # wherever Q is used, as Haarnoja et al. 2018; one Q overshoots on the arm (README).
+                # twin Q (Haarnoja et al. 2018): a departure, the min of two Q nets wherever Q is used (README)
                 q_pi = qf(torch.cat([b_obs, a_pi], 1), k * n_q, detach=True).view(k, n_q, -1).min(1).values
                 v = vf(b_obs, k)
+                with torch.no_grad():  # Eq. 13's delta: (r + gamma1 V_psi1(s') - V_psi1(s))^2, over the interval
+                    td_target = soft_q_target(b_rew, b_term, vf(b_next, 1)[0], gammas[0])
+                    state.delta_sum += (td_target - v[0]).pow(2).mean().item()
                 adapt_now = state.update % args.adapt_every == 0  # once per "epoch" of the paper
                 if adapt_now:
+                    delta, state.delta_sum = state.delta_sum / args.adapt_every, 0.0
+                    adv_gammas = [state.gamma1, state.gamma2 if k == 2 else ""]  # before this step
                     # ---- A2 line 5: A(gamma_i) = Q_theta_i - alpha log pi - V_psi_i on the batch (Eq. 22) ----
                     with torch.no_grad():
-                        delta = (soft_q_target(b_rew, b_term, v_next[0], gammas[0]) - q[0]).pow(2).mean().item()
                         logp_b = actor.log_prob(mean, log_std, action=b_act)  # log pi of the batch's actions
                         adv_means = (q.min(1).values - args.alpha * logp_b - v).mean(1).tolist()
                     # ---- A2 lines 6-12: move the discounts before this step trains with them ----
@@ -458,9 +462,10 @@ def train(args):
                     sps, t_log, step_log = (step - step_log) / max(now - t_log, 1e-9), now, step
                     pad = [""] * (2 - k)  # set 2's columns stay empty while it does not train
                     adv, ql, vl = adv_means + pad, q_loss.tolist() + pad, v_loss.tolist() + pad
-                    values = [sigma, delta, adv[0], adv[1], ql[0], ql[1], vl[0], vl[1], policy_loss.item()]
-                    updates_csv.writerow([step, state.update, repr(state.gamma1), repr(state.gamma2)]
-                                         + [v if v == "" else f"{v:.6g}" for v in values] + [f"{sps:.1f}"])
+                    values = [adv[0], adv[1], ql[0], ql[1], vl[0], vl[1], policy_loss.item()]
+                    updates_csv.writerow([step, state.update, repr(state.gamma1), repr(state.gamma2), f"{sigma:.6g}",
+                                          f"{delta:.6g}", *(repr(g) if g != "" else "" for g in adv_gammas),
+                                          *(v if v == "" else f"{v:.6g}" for v in values), f"{sps:.1f}"])
                     run.flush_logs()
                     if k == 2 and state.gamma1 == state.gamma2:  # met: set 2 is no longer computed or trained
                         state.met_update, state.met_step = state.update, step

@@ -36,6 +36,11 @@ GRIDS = {
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
+    # Eq. 17 critics (ppo_adg.py's default --critic-target td): the adaptive row of Table 2 again, and
+    # the c sweep; the committed `tetris` grid and `ppo_csweep` ran with the T-step target (mc)
+    "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000, gammas=["adaptive"]),
+    "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000, gammas=["adaptive"],
+                          variants={f"c{c}": ["--c", c] for c in ("0.001", "0.003", "0.01", "0.03")}),
 }
 SMALL_FILES = ("args.json", "final.json")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
@@ -57,11 +62,12 @@ def plan(task, seeds, total_steps, runs_root):
     runs = []
     for seed in seeds:  # seed-major: a grid cut short still has every setting at its first seeds
         for gamma in grid["gammas"]:
-            run_dir = runs_root / task / f"{grid['env']}__{mode_name(gamma)}__s{seed}"
-            cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
-                   "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
-                   "--run-dir", rel(run_dir), "--torch-threads", "1", "--no-progress"]
-            runs.append((run_dir, cmd))
+            for variant, extra in grid.get("variants", {"": []}).items():
+                name = f"{grid['env']}__{mode_name(gamma)}{'__' + variant if variant else ''}__s{seed}"
+                cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
+                       "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
+                       "--run-dir", rel(runs_root / task / name), "--torch-threads", "1", "--no-progress", *extra]
+                runs.append((runs_root / task / name, cmd))
     return runs
 
 

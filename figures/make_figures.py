@@ -15,9 +15,11 @@ A task with no runs is skipped with a note.
 """
 
 import argparse
+import contextlib
 import csv
 import gzip
 import json
+import math
 from pathlib import Path
 
 import matplotlib
@@ -157,17 +159,20 @@ def run_setting(args):
 
 
 def setting_order(setting):
-    return (0, 0) if setting == "adaptive" else (1, 0) if setting == "increasing" else (2, -float(setting[5:]))
+    order = {"adaptive_td": (0, 0), "adaptive": (0, 1), "increasing": (1, 0)}
+    return order.get(setting) or (2, -float(setting[5:]))
 
 
 def label(setting):
+    if setting == "adaptive_td":
+        return "adaptive, Eq. 17 critics"
     return setting if not setting.startswith("fixed") else f"γ = {setting[5:]}"
 
 
 def color(setting):
     """One colour per setting in every figure: adaptive red, increasing black, fixed γ by horizon."""
-    if setting == "adaptive":
-        return "tab:red"
+    if setting in ("adaptive", "adaptive_td"):
+        return "tab:red" if setting == "adaptive" else "tab:orange"
     if setting == "increasing":
         return "black"
     # by horizon -log(1 - γ), which spaces 0.9, 0.98 and 0.99 apart, as they behave: 0.99 dark, 0.5 light
@@ -224,17 +229,17 @@ def gamma_figure(task, runs, out):
         series = [(up["global_step"], up["gamma1"], up["gamma2"]) for _, up in runs[setting].values()]
         for step, g1, g2 in series:
             ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
-            if setting == "adaptive":
+            if setting.startswith("adaptive"):
                 ax.plot(step, g2, color=c, lw=0.5, alpha=0.5, ls="--")
         finals[setting] = {seed: float(up["gamma1"][-1]) for seed, (_, up) in sorted(runs[setting].items())}
         name = label(setting)
-        if setting == "adaptive":
+        if setting.startswith("adaptive"):
             name += " γ1, final per seed: " + ", ".join(f"{g:.3f}" for g in finals[setting].values())
         length = min(len(s[0]) for s in series)
         ax.plot(series[0][0][:length], np.mean([s[1][:length] for s in series], axis=0), color=c, lw=2, label=name)
-        if setting == "adaptive":
+        if setting.startswith("adaptive"):
             ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
-                    ls="--", label="adaptive γ2")
+                    ls="--", label=f"{label(setting)} γ2")
     ax.set(xlabel="training steps", ylabel="γ", title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -257,6 +262,10 @@ def per_seed(values):
 
 def table(task, runs, finals, unfinished):
     lines = [f"### {TASKS[task][3]}", ""]
+    if "adaptive_td" in runs:
+        lines += ["Critics: 'adaptive, Eq. 17 critics' regresses each critic on r + γ_i V(s') (ppo_adg.py's default "
+                  "since issue 11, grid `tetris_adaptive`); every other row ran before it, with critics on the T-step "
+                  "return G_t(γ_i) (`--critic-target mc`).", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
@@ -270,7 +279,7 @@ def table(task, runs, finals, unfinished):
     for setting in sorted(runs, key=setting_order):
         seeds = sorted(runs[setting])
         g1 = [finals[setting][s] for s in seeds]
-        paper = PAPER[task].get(setting)
+        paper = PAPER[task].get(setting.replace("adaptive_td", "adaptive"))
         if task == "arm_episodic":
             success = [runs[setting][s][0]["goal_reached"][-100:].mean() for s in seeds]
             ours = f"{summarize(success)} | {per_seed(success)} | {per_seed(g1)}"
@@ -287,6 +296,143 @@ def table(task, runs, finals, unfinished):
     return "\n".join(lines) + "\n"
 
 
+# ---- is the meeting point a coin flip? Eq. 12 replayed with fair-coin signs ----------------------
+NULL_DRAWS = 10_000
+PAPER_MEETING = {"tetris": 0.7214, "arm_episodic": 0.98, "arm_continuing": 0.7591}
+
+
+def null_meeting_points(sigmas, c, gamma1_init=0.5, gamma2_init=0.99, draws=NULL_DRAWS, seed=0):
+    """Where Eq. 12 makes gamma1 and gamma2 meet if the sign of mean A(gamma1) - mean A(gamma2) were a
+    fair coin, `draws` times, with a run's own step sizes c / sigma_t (its logged sigmas, in order).
+
+    Either branch of Eq. 12 closes the gap gamma2 - gamma1 by c / sigma_t, so when they meet is fixed
+    by the sigmas alone; where is gamma1_init plus the steps that went to gamma1 (heads), the last
+    step only as far as the gap left. With sigma = 1 and c = 0.01 from (0.5, 0.99): 49 steps, the
+    meeting point 0.5 + 0.01 x Binomial(49, 1/2), mean 0.745, sd 0.035."""
+    steps = c / np.asarray(sigmas, float)
+    gap = gamma2_init - gamma1_init
+    closed = np.cumsum(steps)
+    k = int(np.searchsorted(closed, gap * (1 - 1e-12))) + 1  # steps until the gap closes
+    if k > len(steps):
+        raise ValueError(f"the {len(steps)} logged sigmas end before the gap of {gap:g} closes")
+    moves = steps[:k].copy()
+    moves[-1] = gap - (closed[k - 2] if k > 1 else 0.0)  # the last step stops at the other discount
+    heads = np.random.default_rng(seed).random((draws, k)) < 0.5
+    return gamma1_init + heads @ moves
+
+
+def binomial_p_two_sided(k, n):
+    """Two-sided p-value of k heads in n fair-coin flips (exact; the distribution is symmetric)."""
+    tail = sum(math.comb(n, i) for i in range(min(k, n - k) + 1)) / 2 ** n
+    return min(1.0, 2 * tail)
+
+
+def adaptive_runs(folder):
+    """Every adaptive run under `folder` as {seed, c, gamma1_init, gamma2_init, updates}; the old c
+    sweep (`ppo_csweep`) kept only its gamma trajectories, gammas_c<C>_s<S>.csv, at the defaults."""
+    found = []
+    for path in sorted(folder.glob("gammas_c*_s*.csv")) if folder.is_dir() else []:
+        c, seed = path.stem[len("gammas_c"):].split("_s")
+        found.append(dict(seed=int(seed), c=float(c), gamma1_init=0.5, gamma2_init=0.99, updates=read_csv(path)))
+    for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+        updates = next((run / n for n in ("updates.csv", "updates.csv.gz") if (run / n).exists()), None)
+        if updates and (run / "args.json").exists():
+            args = json.loads((run / "args.json").read_text())
+            if args["gamma"] == "adaptive":
+                found.append(dict(seed=int(args["seed"]), c=float(args.get("c", args.get("adapt_step"))),
+                                  gamma1_init=args["gamma1_init"], gamma2_init=args["gamma2_init"],
+                                  updates=read_csv(updates)))
+    return found
+
+
+def coin_flip_test(run):
+    """One run's row: two-critic updates, the share with mean A(gamma1) < mean A(gamma2) and its
+    two-sided binomial p-value, the meeting gamma1 and its percentile among the null's meeting points."""
+    up = run["updates"]
+    two = ~np.isnan(up["adv2_mean"])
+    lower = int((up["adv1_mean"][two] < up["adv2_mean"][two]).sum())
+    met = np.flatnonzero(up["gamma1"] == up["gamma2"])
+    row = dict(seed=run["seed"], c=run["c"], n=int(two.sum()), share=lower / max(1, two.sum()),
+               p=binomial_p_two_sided(lower, int(two.sum())), meeting=float("nan"), null=None, percentile=float("nan"))
+    if len(met):  # a run that never met (or was cut short) has no meeting point to place
+        row["meeting"] = meeting = float(up["gamma1"][met[0]])
+        with contextlib.suppress(ValueError):  # sigmas that cannot close the gap: not Eq. 12's own log
+            row["null"] = null = null_meeting_points(up["sigma"], run["c"], run["gamma1_init"], run["gamma2_init"])
+            row["percentile"] = 100 * float((null < meeting).mean() + 0.5 * (null == meeting).mean())
+    return row
+
+
+def coin_flip_groups(data):
+    """(title, task, rows) for every group of adaptive runs the committed logs hold."""
+    groups = [("Tetris, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
+              ("Tetris, T-step critics (mc)", "tetris", "tetris"),
+              ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
+              ("Episodic arm", "arm_episodic", "arm_episodic"), ("Continuing arm", "arm_continuing", "arm_continuing"),
+              ("Arm, the paper's δ (sac_delta; episodic, continuing)", "arm", "sac_delta")]
+    return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
+            for title, task, folder in groups if adaptive_runs(data / folder)]
+
+
+def coin_flip_figure(groups, out):
+    main = [g for g in groups if g[1] in PAPER_MEETING and "sweep" not in g[0]]  # the grids, one panel each
+    fig, axes = plt.subplots(1, len(main), figsize=(3.2 * len(main), 3.2), squeeze=False, sharey=False)
+    for ax, (title, task, rows) in zip(axes[0], main):
+        rows = [r for r in rows if r["null"] is not None]
+        if not rows:
+            continue
+        pooled = np.concatenate([r["null"] for r in rows])
+        ax.hist(pooled, bins=np.linspace(0.5, 0.99, 50), density=True, color="0.75", zorder=0,
+                label=f"coin-flip null ({len(rows)} runs x {NULL_DRAWS:,})")
+        for i, r in enumerate(rows):
+            ax.axvline(r["meeting"], color="tab:red", lw=1.2, label="meeting γ1, each seed" if i == 0 else None)
+        ax.axvline(PAPER_MEETING[task], color="black", ls="--", label=f"paper: {PAPER_MEETING[task]}")
+        ax.set(title=title, xlabel="γ1 where γ1 meets γ2", yticks=[])
+        ax.legend(fontsize=6, loc="upper right", framealpha=0.9)
+    fig.suptitle("Eq. 12 with each run's own σ and c, but fair-coin signs: where would γ1 meet γ2?", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "fig_null_meeting.png", dpi=120)
+    plt.close(fig)
+
+
+def coin_flip_table(groups):
+    lines = ["### Is the meeting point a coin flip?", "",
+             "Per adaptive run: the two-critic updates (PPO) or adaptation intervals (SAC), the share of them with "
+             "mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided binomial p-value against 1/2, the meeting γ1, "
+             f"and where it falls among {NULL_DRAWS:,} meeting points of Eq. 12 replayed with the run's own σ sequence "
+             "and c but fair-coin signs (null mean and 95% range).", "",
+             "| runs | seed | c | two-critic updates | share A(γ1) < A(γ2) | p (binomial) | meeting γ1 | null: mean [2.5%, 97.5%] | percentile |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for title, _, rows in groups:
+        for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
+            if r["null"] is None:
+                null, where = (f"{r['meeting']:.4f} | –" if r["meeting"] == r["meeting"] else "not met | –"), "–"
+            else:
+                lo, hi = np.percentile(r["null"], [2.5, 97.5])
+                null, where = f"{r['meeting']:.4f} | {r['null'].mean():.3f} [{lo:.3f}, {hi:.3f}]", f"{r['percentile']:.0f}"
+            lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n']} | {r['share']:.2f} | {r['p']:.2g} | "
+                         f"{null} | {where} |")
+    return "\n".join(lines) + "\n"
+
+
+def delta_table(folder):
+    """sigma (Eq. 13) from each delta that figures/sac_delta_probe.py logs, per arm task."""
+    names = {"v_interval": "V_ψ1's TD error, mean over the interval's 100 batches (sac_adg.py)",
+             "v_single": "V_ψ1's TD error, one batch of 128", "q_single": "Q_θ1's TD error, one batch (before)"}
+    lines = ["### Which δ for SAC's σ (Eq. 13)?", "",
+             "σ_t = 1 + |δ_{t−1} − δ_t| / δ_t from three measures of δ logged side by side in one run per arm task "
+             "(`figures/sac_delta_probe.py`, seed 1, 60k steps, adaptive). Every adaptation interval of the run.", "",
+             "| task | δ | intervals | σ median | σ 90th pct | σ max | mean step c/σ, in units of c |",
+             "|---|---|---|---|---|---|---|"]
+    for run in sorted(p for p in folder.iterdir() if (p / "deltas.csv").exists()) if folder.is_dir() else []:
+        deltas = read_csv(run / "deltas.csv")
+        for key, name in names.items():
+            d = deltas[key]
+            sigma = 1 + np.abs(d[:-1] - d[1:]) / np.maximum(d[1:], 1e-8)
+            lines.append(f"| {run.name} | {name} | {len(sigma)} | {np.median(sigma):.2f} | "
+                         f"{np.percentile(sigma, 90):.2f} | {sigma.max():.1f} | {np.mean(1 / sigma):.2f} |")
+    return "\n".join(lines) + "\n" if len(lines) > 6 else ""
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Make the paper's figures and tables from committed run logs.")
     parser.add_argument("--data", type=Path, default=HERE / "data", help="folder with one sub-folder per task")
@@ -299,6 +445,10 @@ def main(argv=None):
               "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
     for task in TASKS:
         runs, unfinished = load_task(args.data / task)
+        if task == "tetris":  # the adaptive row again with Eq. 17 critics; the committed grid used T-step ones
+            td_runs, td_unfinished = load_task(args.data / "tetris_adaptive")
+            if "adaptive" in td_runs:
+                runs["adaptive_td"], unfinished["adaptive_td"] = td_runs["adaptive"], td_unfinished["adaptive"]
         if not runs:
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
@@ -307,6 +457,11 @@ def main(argv=None):
         tables.append(table(task, runs, finals, unfinished))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
             print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
+    groups = coin_flip_groups(args.data)
+    if groups:
+        coin_flip_figure(groups, args.out)
+        tables.append(coin_flip_table(groups))
+    tables.append(delta_table(args.data / "sac_delta"))
     (args.out / "tables.md").write_text("\n".join(tables))
     print(f"wrote figures and tables.md under {args.out}")
 

@@ -133,3 +133,32 @@ def test_uncertain_loop_matches_simulation():
     mean, var = mf.uncertain_loop(gamma)
     assert returns.mean() == pytest.approx(mean, rel=0.01)
     assert returns.var() == pytest.approx(var, rel=0.02)
+
+
+# ---- the coin-flip null model of Eq. 12 ---------------------------------------------------------
+def test_null_model_known_answer_with_unit_sigma():
+    """sigma = 1, c = 0.01 from (0.5, 0.99): the gap closes in 49 steps whatever the signs, and the
+    meeting point is 0.5 + 0.01 x Binomial(49, 1/2): mean 0.745, sd 0.035, 95% within [0.68, 0.81]."""
+    points = mf.null_meeting_points(np.ones(500), 0.01, 0.5, 0.99, draws=20_000)
+    assert points.mean() == pytest.approx(0.745, abs=0.002)
+    assert points.std() == pytest.approx(0.01 * (49 * 0.25) ** 0.5, rel=0.03)
+    assert np.allclose((points - 0.5) / 0.01, np.round((points - 0.5) / 0.01))  # whole steps of c
+    lo, hi = np.percentile(points, [2.5, 97.5])
+    assert lo == pytest.approx(0.68, abs=0.011) and hi == pytest.approx(0.81, abs=0.011)
+
+
+def test_null_model_steps_follow_sigma_and_stop_at_the_gap():
+    # steps c / sigma = 0.2, 0.1, 0.1, ...: a gap of 0.35 closes on the third step, which moves only 0.05
+    points = mf.null_meeting_points([0.5, 1.0, 1.0, 1.0], 0.1, 0.5, 0.85, draws=4000)
+    allowed = {round(0.5 + a * 0.2 + b * 0.1 + d * 0.05, 10) for a in (0, 1) for b in (0, 1) for d in (0, 1)}
+    assert set(np.round(points, 10)) <= allowed
+    assert points.min() == pytest.approx(0.5) and points.max() == pytest.approx(0.85)
+    with pytest.raises(ValueError):
+        mf.null_meeting_points([1.0, 1.0], 0.01, 0.5, 0.99)  # the logged sigmas end too soon
+
+
+def test_binomial_p_value_by_hand():
+    assert mf.binomial_p_two_sided(5, 10) == 1.0
+    assert mf.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
+    assert mf.binomial_p_two_sided(8, 10) == pytest.approx(2 * (1 + 10 + 45) / 1024)
+    assert mf.binomial_p_two_sided(2, 10) == mf.binomial_p_two_sided(8, 10)

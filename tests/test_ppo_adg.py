@@ -185,6 +185,31 @@ def test_advantages_match_eq18_without_game_over():
         np.testing.assert_allclose(adv[t], g - values[t])
 
 
+def test_td_critic_target_by_hand_at_both_kinds_of_episode_end():
+    """Eq. 17's target, as train() builds it (--critic-target td): A(gamma, lam=0) + V on the rollout
+    with a time-limit cut's gamma * V(final obs) added to its reward, is r + gamma V(s') except where
+    a game ended (r alone) and where a time limit cut the episode (r + gamma V(final obs))."""
+    gamma = 0.9
+    rewards = np.array([[1.0, 0.0], [2.0, 1.0], [0.0, 3.0]])
+    values = np.array([[0.5, 0.1], [0.4, 0.2], [0.3, 0.7]])
+    last_value = np.array([0.25, 0.6])  # V(s_T), after the rollout
+    done = np.array([[False, False], [True, False], [False, True]])  # env 0: game over at t=1; env 1: cut at t=2
+    boot = np.zeros_like(values)
+    boot[2, 1] = 5.0  # V(final obs) of env 1's cut episode
+    targets = advantages(rewards + gamma * boot, values, last_value, done, gamma, lam=0.0) + values
+    expected = np.array([[1 + gamma * 0.4, 0 + gamma * 0.2],
+                         [2.0, 1 + gamma * 0.7],                # game over: nothing bootstrapped
+                         [0 + gamma * 0.25, 3 + gamma * 5.0]])  # rollout end: V(s_T); cut: V(final obs)
+    np.testing.assert_allclose(targets, expected)
+
+
+def test_critic_target_flag(tmp_path, capsys):
+    assert ppo_adg.Args().critic_target == "td"  # Eq. 17 by default
+    with pytest.raises(SystemExit) as e:
+        ppo_adg.main(["--critic-target", "gae", "--run-dir", str(tmp_path / "r")])
+    assert e.value.code == 2 and "--critic-target" in capsys.readouterr().err and not (tmp_path / "r").exists()
+
+
 # ---- critic check: reward 1 every step, only time-limit cuts -> V = 1 / (1 - gamma) -----------
 class ConstantReward(gym.Env):
     """Reward 1 every step, one unchanging observation, never terminates."""
@@ -204,10 +229,10 @@ def register_constant_reward():
         gym.register("ConstantReward-v0", entry_point=ConstantReward, max_episode_steps=16)
 
 
-def constant_reward_run(run_dir, **kw):
+def constant_reward_run(run_dir, updates=20, **kw):
     args = ppo_adg.Args(env_id="ConstantReward-v0", num_envs=4, num_steps=32, hidden="16", lr=0.03,
-                        num_minibatches=2, total_steps=128 * 20, run_dir=str(run_dir), progress=False, **kw)
-    assert ppo_adg.train(args)["total_steps"] == 128 * 20
+                        num_minibatches=2, total_steps=128 * updates, run_dir=str(run_dir), progress=False, **kw)
+    assert ppo_adg.train(args)["total_steps"] == 128 * updates
     ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
     values = {}
     for name in ("critic1", "critic2"):
@@ -218,10 +243,12 @@ def constant_reward_run(run_dir, **kw):
     return values
 
 
+@pytest.mark.parametrize("target,updates", [("mc", 20), ("td", 80)])  # a TD target moves 1 step per fit
 @pytest.mark.parametrize("gamma", [0.5, 0.9])
-def test_critic_converges_to_geometric_sum(gamma, tmp_path):
+def test_critic_converges_to_geometric_sum(gamma, target, updates, tmp_path):
+    """Both critic targets have the same fixed point, V = 1 / (1 - gamma), with time-limit cuts bootstrapped."""
     register_constant_reward()
-    v = constant_reward_run(tmp_path, gamma=str(gamma))
+    v = constant_reward_run(tmp_path, updates, gamma=str(gamma), critic_target=target)
     # a cut treated as a game over would give about 1/(1-gamma) * (1 - mean_j gamma^j): 4.9 for 0.9
     assert list(v) == ["critic1"] and v["critic1"] == pytest.approx(1 / (1 - gamma), rel=0.02)
 
@@ -229,7 +256,7 @@ def test_critic_converges_to_geometric_sum(gamma, tmp_path):
 def test_each_critic_learns_at_its_own_discount(tmp_path):
     """Adaptive, with the discounts held (c tiny): critic 1 -> 1/(1-gamma1), critic 2 -> 1/(1-gamma2)."""
     register_constant_reward()
-    v = constant_reward_run(tmp_path, gamma="adaptive", gamma1_init=0.5, gamma2_init=0.8, c=1e-9)
+    v = constant_reward_run(tmp_path, 80, gamma="adaptive", gamma1_init=0.5, gamma2_init=0.8, c=1e-9)
     assert v["critic1"] == pytest.approx(2.0, rel=0.02) and v["critic2"] == pytest.approx(5.0, rel=0.02)
 
 
