@@ -159,20 +159,20 @@ def run_setting(args):
 
 
 def setting_order(setting):
-    order = {"adaptive_td": (0, 0), "adaptive": (0, 1), "increasing": (1, 0)}
+    order = {"adaptive_td": (0, 0), "adaptive": (0, 1), "adaptive_mc": (0, 1), "increasing": (1, 0)}
     return order.get(setting) or (2, -float(setting[5:]))
 
 
 def label(setting):
-    if setting == "adaptive_td":
-        return "adaptive, Eq. 17 critics"
+    if setting in ("adaptive_td", "adaptive_mc"):
+        return "adaptive, Eq. 17 critics" if setting == "adaptive_td" else "adaptive, T-step critics"
     return setting if not setting.startswith("fixed") else f"γ = {setting[5:]}"
 
 
 def color(setting):
     """One colour per setting in every figure: adaptive red, increasing black, fixed γ by horizon."""
-    if setting in ("adaptive", "adaptive_td"):
-        return "tab:red" if setting == "adaptive" else "tab:orange"
+    if setting.startswith("adaptive"):
+        return "tab:orange" if setting == "adaptive_td" else "tab:red"
     if setting == "increasing":
         return "black"
     # by horizon -log(1 - γ), which spaces 0.9, 0.98 and 0.99 apart, as they behave: 0.99 dark, 0.5 light
@@ -264,8 +264,8 @@ def table(task, runs, finals, unfinished):
     lines = [f"### {TASKS[task][3]}", ""]
     if "adaptive_td" in runs:
         lines += ["Critics: 'adaptive, Eq. 17 critics' regresses each critic on r + γ_i V(s') (ppo_adg.py's default "
-                  "since issue 11, grid `tetris_adaptive`); every other row ran before it, with critics on the T-step "
-                  "return G_t(γ_i) (`--critic-target mc`).", ""]
+                  "since issue 11, grid `tetris_adaptive`); every other row, 'adaptive, T-step critics' included, ran "
+                  "before it, with critics on the T-step return G_t(γ_i) (today's `--critic-target mc`).", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
@@ -279,7 +279,7 @@ def table(task, runs, finals, unfinished):
     for setting in sorted(runs, key=setting_order):
         seeds = sorted(runs[setting])
         g1 = [finals[setting][s] for s in seeds]
-        paper = PAPER[task].get(setting.replace("adaptive_td", "adaptive"))
+        paper = PAPER[task].get("adaptive" if setting.startswith("adaptive") else setting)
         if task == "arm_episodic":
             success = [runs[setting][s][0]["goal_reached"][-100:].mean() for s in seeds]
             ours = f"{summarize(success)} | {per_seed(success)} | {per_seed(g1)}"
@@ -414,6 +414,30 @@ def coin_flip_table(groups):
     return "\n".join(lines) + "\n"
 
 
+def csweep_table(data):
+    """Where and when gamma1 met gamma2 against c, for both critic targets (Tetris, 2 seeds each)."""
+    found = {}
+    for target, folder in (("mc", "ppo_csweep"), ("td", "tetris_csweep")):
+        for run in adaptive_runs(data / folder):
+            up = run["updates"]
+            met = np.flatnonzero(up["gamma1"] == up["gamma2"])
+            found.setdefault(run["c"], {}).setdefault(target, []).append(
+                (run["seed"], float(up["gamma1"][met[0]]) if len(met) else None, int(up["update"][met[0]]) if len(met) else None))
+    if not found:
+        return ""
+    lines = ["### The meeting point against c (Tetris, adaptive, seeds 1 and 2)", "",
+             "T-step critics (mc): `figures/data/ppo_csweep/` (600k placements; 1.5M for c = 0.001). Eq. 17 critics "
+             "(td): grid `tetris_csweep` (1.5M). Meeting γ1 per seed (met at update).", "",
+             "| c | mc: meeting γ1 | td: meeting γ1 |", "|---|---|---|"]
+    for c in sorted(found):
+        cells = []
+        for target in ("mc", "td"):
+            runs = sorted(found[c].get(target, []))
+            cells.append(" ; ".join(f"{g:.4f} ({u})" if g is not None else "not met" for _, g, u in runs) or "–")
+        lines.append(f"| {c:g} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
+
+
 def delta_table(folder):
     """sigma (Eq. 13) from each delta that figures/sac_delta_probe.py logs, per arm task."""
     names = {"v_interval": "V_ψ1's TD error, mean over the interval's 100 batches (sac_adg.py)",
@@ -449,6 +473,7 @@ def main(argv=None):
             td_runs, td_unfinished = load_task(args.data / "tetris_adaptive")
             if "adaptive" in td_runs:
                 runs["adaptive_td"], unfinished["adaptive_td"] = td_runs["adaptive"], td_unfinished["adaptive"]
+                runs["adaptive_mc"], unfinished["adaptive_mc"] = runs.pop("adaptive"), unfinished.pop("adaptive")
         if not runs:
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
@@ -461,6 +486,7 @@ def main(argv=None):
     if groups:
         coin_flip_figure(groups, args.out)
         tables.append(coin_flip_table(groups))
+    tables.append(csweep_table(args.data))
     tables.append(delta_table(args.data / "sac_delta"))
     (args.out / "tables.md").write_text("\n".join(tables))
     print(f"wrote figures and tables.md under {args.out}")
