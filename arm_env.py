@@ -442,17 +442,20 @@ def _check_obstacle(o):
                      f'("box", x_min, y_min, x_max, y_max) with min < max, got {o!r}')
 
 
-def _register():
-    """Register both ids once: re-importing (or importlib.reload) must not raise.
+def registered_arm(mode, **kwargs):
+    """The registered ids' entry point: an ArmEnv with no time limit of its own
+    (`max_episode_steps=0`), because gymnasium's TimeLimit applies the spec's limit, which
+    `gym.make(id, max_episode_steps=N)` overrides; the env's own would cut every episode first."""
+    return ArmEnv(mode=mode, max_episode_steps=0, **kwargs)
 
-    The time limit lives in the spec, so gymnasium's TimeLimit wrapper applies it and
-    `gym.make(id, max_episode_steps=N)` overrides it; `max_episode_steps=0` switches off the
-    env's own limit, which would otherwise cut every episode at the default first."""
+
+def _register():
+    """Register both ids once: re-importing (or importlib.reload) must not raise. The time limit
+    lives in the spec (100 episodic, 5000 continuing), so `gym.make` and `gym.make_vec` wrap it."""
     for env_id, mode in (("PlanarArm-v0", "episodic"), ("PlanarArmContinuing-v0", "continuing")):
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="arm_env:ArmEnv",
-                         max_episode_steps=DEFAULT_MAX_STEPS[mode],
-                         kwargs={"mode": mode, "max_episode_steps": 0})
+            gym.register(id=env_id, entry_point="arm_env:registered_arm",
+                         max_episode_steps=DEFAULT_MAX_STEPS[mode], kwargs={"mode": mode})
 
 
 _register()

@@ -43,8 +43,9 @@ def play_ppo(checkpoint, seed, delay=0.05):
     return total, lines, steps
 
 
-def play_sac(checkpoint, out_dir, episodes=3):
-    """Render `episodes` episodes of a sac_adg.py checkpoint to out_dir/play.png (and play.gif)."""
+def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
+    """Render `episodes` episodes of a sac_adg.py checkpoint to out_dir/play.png (and play.gif), the
+    first seeded `seed`, the next seed + 1, ..."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -58,7 +59,7 @@ def play_sac(checkpoint, out_dir, episodes=3):
     actor.load_state_dict(checkpoint["actor"])
     runs = []
     for episode in range(episodes):
-        obs, _ = env.reset(seed=saved.seed + 10_000 + episode)
+        obs, _ = env.reset(seed=seed + episode)
         frames, done = [env.render()], False
         while not done and len(frames) <= 300:  # a continuing episode runs for thousands of steps
             obs, _, terminated, truncated, _ = env.step(actor.act(obs, deterministic=True))
@@ -88,7 +89,7 @@ def play_sac(checkpoint, out_dir, episodes=3):
     return written
 
 
-def play(path, seed=1, episodes=3):
+def play(path, seed=10_000, episodes=3):
     """Play the checkpoint at `path` (a checkpoint.pt or its run folder) with the agent that made it.
     Raises ValueError (one line) for anything that is not such a checkpoint."""
     path = os.path.join(path, "checkpoint.pt") if os.path.isdir(path) else path
@@ -102,14 +103,17 @@ def play(path, seed=1, episodes=3):
     if agent == "ppo_adg":
         return play_ppo(checkpoint, seed)
     if agent == "sac_adg":
-        return play_sac(checkpoint, os.path.dirname(os.path.abspath(path)), episodes)
+        return play_sac(checkpoint, os.path.dirname(os.path.abspath(path)), episodes, seed)
     raise ValueError(f"{path} is not a checkpoint of ppo_adg.py or sac_adg.py")
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
     parser.add_argument("checkpoint", help="a run folder or its checkpoint.pt")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the game's pieces / the first episode")
+    parser.add_argument("--seed", type=int, default=10_000,
+                        help="seed of the game's pieces / the first episode (apart from the training seeds)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes rendered (sac_adg.py checkpoints)")
     args = parser.parse_args(argv)
     if args.episodes < 1:

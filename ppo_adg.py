@@ -4,9 +4,8 @@
     python ppo_adg.py --gamma 0.9 --env-id CartPole-v1   # plain PPO with a fixed discount
     python ppo_adg.py --gamma increasing                 # the Eq. 23 baseline
 
-One file in the CleanRL manner: arguments, the four equations, networks, env factory, run
-management, then the training loop in the order Algorithm A1 runs. A run writes runs/<env>__<mode>__s<seed>/
-{args.json, episodes.csv, updates.csv, checkpoint.pt (for --resume), final.json}. `python play.py RUN` watches it.
+CleanRL-style: arguments, the four equations, networks, env factory, run management, then the loop in
+Algorithm A1's order. Writes runs/<env>__<mode>__s<seed>/; `python play.py RUN` watches a run.
 """
 import argparse
 import contextlib
@@ -52,15 +51,16 @@ class Args:
     vf_coef: float = arg(0.5, "weight of the critic losses")
     max_grad_norm: float = arg(0.5, "gradient-norm clip, per network")
     gae_lambda: float = arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
-    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc': the T-step return G_t(gamma_i) (ablation)")
+    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): A1 line 5's G_t(gamma_i), or "
+                             "the lambda-return with --gae-lambda < 1")
     norm_adv: bool = arg(True, "normalise A(gamma1) per minibatch for the policy loss")
     hidden: str = arg("128,128", "hidden layer sizes of the actor and of each critic, comma-separated")
     gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
     gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
-    max_episode_steps: int | None = arg(None, "time limit per game/episode (default: the env's; Tetris has none)")
+    max_episode_steps: int | None = arg(None, "time limit per game/episode (None: the env's; Tetris has none)")
     runs_root: str = arg("runs", "folder of the run folders")
-    run_dir: str | None = arg(None, "run folder (default: RUNS_ROOT/<env>__<mode>__s<seed>)")
+    run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
     checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
     torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
@@ -93,7 +93,7 @@ def check_args(args):
     for name in ("total_steps", "num_envs", "num_steps", "update_epochs", "num_minibatches", "max_episode_steps",
                  "torch_threads", "lr", "clip_coef", "vf_coef", "max_grad_norm", "c", "checkpoint_minutes"):
         value = getattr(args, name)
-        if value is not None and not value > 0:  # also for nan; None: the env's limit, the run's budget
+        if value is not None and not 0 < value < math.inf:  # also for nan; None: the env's limit, the run's budget
             raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
     if (args.num_envs * args.num_steps) % args.num_minibatches:
         raise UserError("--num-envs * --num-steps must be divisible by --num-minibatches")
@@ -200,8 +200,7 @@ def make_envs(env_id, num_envs, max_episode_steps=None):
 # ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
 EPISODE_COLUMNS = ["global_step", "episode_return", "lines", "length"]
 UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
-                  "adv1_mean", "adv2_mean",
-                  "policy_loss", "value_loss1", "value_loss2", "entropy", "approx_kl", "sps"]
+                  "adv1_mean", "adv2_mean", "policy_loss", "value_loss1", "value_loss2", "entropy", "approx_kl", "sps"]
 
 
 @dataclass
@@ -239,9 +238,10 @@ class RunFolder:
         if args.resume and not os.path.isfile(path):
             raise UserError(f"--resume: no checkpoint at {path}")
         if args.resume:
-            self.checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
-            if not isinstance(self.checkpoint, dict) or self.checkpoint.get("agent") != AGENT:
-                raise UserError(f"--resume: {path} is not a {AGENT}.py checkpoint")
+            self.checkpoint = ck = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+            keys = (vars(Args()).keys(), LoopState.__dataclass_fields__.keys())  # older versions differ
+            if not isinstance(ck, dict) or ck.get("agent") != AGENT or (ck["args"].keys(), ck["state"].keys()) != keys:
+                raise UserError(f"--resume: {path} is not a checkpoint of this version of {AGENT}.py")
             args = Args(**{**self.checkpoint["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
                                                          if getattr(args, k) is not None}})
         self.args = dataclasses.replace(args, run_dir=self.dir)
@@ -295,7 +295,7 @@ class RunFolder:
         received = []
         def on_signal(signum, frame):
             if received:
-                raise KeyboardInterrupt
+                raise SystemExit(128 + signum)
             received.append(signum)
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
@@ -369,7 +369,7 @@ def train(args):
     envs = make_envs(args.env_id, N, args.max_episode_steps)
     obs_shape, n_actions = envs.single_observation_space.shape, envs.single_action_space.n
     hidden, obs_dim = [int(h) for h in args.hidden.split(",")], int(np.prod(obs_shape))
-    # A1 lines 1-2: the networks phi, psi1 (and psi2 while adaptive), then the discounts
+    # A1 lines 2 and 1: the networks phi, psi1 (and psi2 while adaptive), then the discounts (in LoopState)
     nets = {"actor": mlp(obs_dim, hidden, n_actions, 0.01), "critic1": mlp(obs_dim, hidden, 1, 1.0)}
     if mode == "adaptive":
         nets["critic2"] = mlp(obs_dim, hidden, 1, 1.0)
@@ -491,7 +491,7 @@ def main(argv=None):
     except UserError as e:
         print(f"{AGENT}.py: error: {e}", file=sys.stderr)
         sys.exit(2)
-    except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: stop at once, the last checkpoint stays
+    except KeyboardInterrupt:  # Ctrl-C before the loop (in it, a second one stops at once: stop_signals)
         sys.exit(130)
 
 

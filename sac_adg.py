@@ -59,10 +59,10 @@ class Args:
     gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
     adapt_every: int = arg(100, "gradient steps per adaptation interval (Eq. 12/23, updates.csv)")
-    max_episode_steps: int | None = arg(None, "time limit per episode (default: the env's)")
+    max_episode_steps: int | None = arg(None, "time limit per episode (None: the env's)")
     env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see arm_env.ArmEnv)")
     runs_root: str = arg("runs", "folder of the run folders")
-    run_dir: str | None = arg(None, "run folder (default: RUNS_ROOT/<env>__<mode>__s<seed>)")
+    run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
     checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
     torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
@@ -93,7 +93,7 @@ def check_args(args):
     for name in ("total_steps", "learning_starts", "buffer_size", "batch_size", "adapt_every", "max_episode_steps",
                  "torch_threads", "policy_lr", "q_lr", "c", "checkpoint_minutes"):
         value = getattr(args, name)
-        if value is not None and not value > 0:  # also for nan; None: the env's limit, the run's budget
+        if value is not None and not 0 < value < math.inf:  # also for nan; None: the env's limit, the run's budget
             raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
     if not (args.alpha >= 0 and 0 < args.tau <= 1 and 0 < args.gamma1_init <= args.gamma2_init < 1):
         raise UserError("need --alpha >= 0, 0 < --tau <= 1 and 0 < --gamma1-init <= --gamma2-init < 1")
@@ -234,8 +234,7 @@ def make_env(args, render_mode=None):
 # ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
 EPISODE_COLUMNS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
 UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
-                  "adv1_mean", "adv2_mean",
-                  "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
+                  "adv1_mean", "adv2_mean", "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
 
 
 @dataclass
@@ -275,16 +274,16 @@ class RunFolder:
         if args.resume and not os.path.isfile(path):
             raise UserError(f"--resume: no checkpoint at {path}")
         if args.resume:
-            self.checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
-            if not isinstance(self.checkpoint, dict) or self.checkpoint.get("agent") != AGENT:
-                raise UserError(f"--resume: {path} is not a {AGENT}.py checkpoint")
+            self.checkpoint = ck = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+            keys = (vars(Args()).keys(), LoopState.__dataclass_fields__.keys())  # older versions differ
+            if not isinstance(ck, dict) or ck.get("agent") != AGENT or (ck["args"].keys(), ck["state"].keys()) != keys:
+                raise UserError(f"--resume: {path} is not a checkpoint of this version of {AGENT}.py")
             args = Args(**{**self.checkpoint["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
                                                          if getattr(args, k) is not None}})
         self.args = dataclasses.replace(args, run_dir=self.dir)
 
     def open_logs(self):
-        """Make the folder, write args.json (the arguments in force), open the logs, return their CSV
-        writers. A resume cuts each log back to its checkpoint size: its logs equal an unbroken run's."""
+        """Make the folder, args.json and the logs (a resume cuts them to their checkpoint size)."""
         os.makedirs(self.dir, exist_ok=True)
         with open(os.path.join(self.dir, "args.json"), "w") as f:
             json.dump(dataclasses.asdict(self.args), f, indent=2)
@@ -328,7 +327,7 @@ class RunFolder:
         received = []
         def on_signal(signum, frame):
             if received:
-                raise KeyboardInterrupt
+                raise SystemExit(128 + signum)
             received.append(signum)
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
@@ -367,7 +366,7 @@ def train(args):
     low, high = env.action_space.low.astype(np.float32), env.action_space.high.astype(np.float32)
     hidden = [int(h) for h in args.hidden.split(",")]
     n_sets, n_q = (2 if mode == "adaptive" else 1), (2 if args.twin_q else 1)  # critic sets, Q nets per set
-    # A2 lines 1-2: the networks phi, psi_i, theta_i (one critic set per discount), then the discounts
+    # A2 lines 2 and 1: the networks phi, psi_i, theta_i (a critic set per discount), then the discounts
     actor = Actor(n_obs, n_act, hidden, low, high)
     qf = Critics(n_sets * n_q, n_obs + n_act, hidden)  # Q_theta_i, n_q per set
     vf = Critics(n_sets, n_obs, hidden)  # V_psi_i
@@ -392,7 +391,7 @@ def train(args):
     with run.stop_signals() as stopped_by:
         while state.global_step < args.total_steps and not stopped_by:
             state.global_step = step = state.global_step + 1
-            # ---- A2 line 4: act, store the transition in the replay memory ----
+            # ---- act and store the transition in the replay memory D (section 5.2) ----
             warmup = step <= args.learning_starts  # uniform-random actions until the buffer has some
             action = state.np_rng.uniform(low, high).astype(np.float32) if warmup else actor.act(state.obs)
             next_obs, reward, terminated, truncated, info = env.step(action)
@@ -414,7 +413,8 @@ def train(args):
             if step > args.learning_starts:
                 state.update += 1
                 k = len(gammas)  # critic sets still training: 2 until gamma1 meets gamma2
-                rows = state.np_rng.integers(0, min(step, args.buffer_size), args.batch_size)  # uniform replay
+                # ---- A2 line 4: sample M = batch_size transitions from D, uniformly ----
+                rows = state.np_rng.integers(0, min(step, args.buffer_size), args.batch_size)
                 batch = torch.from_numpy(state.replay[rows])
                 b_obs, b_act, b_rew, b_term, b_next = batch.split([n_obs, n_act, 1, 1, n_obs], dim=1)
                 b_rew, b_term = b_rew.squeeze(1), b_term.squeeze(1)
@@ -445,7 +445,7 @@ def train(args):
                         state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2, *adv_means,
                                                                      sigma, args.c)  # Eq. 12
                     gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k])
-                # ---- A2 lines 13-14: one gradient step of pi, Q_theta_i and V_psi_i ----
+                # ---- A2 lines 13-15: one gradient step of Q_theta_i, pi and V_psi_i (Eqs. 19-21) ----
                 q_target = soft_q_target(b_rew, b_term, v_next, gammas)  # Eq. 20
                 v_target = (q_pi - args.alpha * logp_pi).detach()  # Eq. 19, a ~ pi
                 q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))
@@ -491,7 +491,7 @@ def main(argv=None):
     except UserError as e:
         print(f"{AGENT}.py: error: {e}", file=sys.stderr)
         sys.exit(2)
-    except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: stop at once, the last checkpoint stays
+    except KeyboardInterrupt:  # Ctrl-C before the loop (in it, a second one stops at once: stop_signals)
         sys.exit(130)
 
 

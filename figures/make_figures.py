@@ -10,7 +10,9 @@ names do not matter) and writes:
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
   against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
 - fig09/13/15_*_gamma.png: gamma against training steps, every seed thin and the mean bold;
-- tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's.
+- fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
+- tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
+  the coin-flip table, the meeting point against c, and the choice of SAC's delta.
 A task with no runs is skipped with a note.
 """
 
@@ -136,15 +138,21 @@ def read_csv(path):
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
+CRITICS = {}  # Tetris setting -> the critic targets its runs used (args.json; none before issue 11: T-step)
+
+
 def load_task(folder):
     """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}) for every run
-    folder under `folder`."""
+    folder under `folder`; notes each PPO run's critic target in CRITICS."""
     runs, unfinished = {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
                 for name in ("episodes.csv", "updates.csv")]
         if (run / "args.json").exists() and all(logs):
-            setting, seed = run_setting(json.loads((run / "args.json").read_text()))
+            run_args = json.loads((run / "args.json").read_text())
+            setting, seed = run_setting(run_args)
+            if "num_minibatches" in run_args:  # a ppo_adg.py run
+                CRITICS.setdefault(folder.name, {}).setdefault(setting, set()).add(run_args.get("critic_target", "mc"))
             episodes, updates = read_csv(logs[0]), read_csv(logs[1])
             if episodes and updates:
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
@@ -262,10 +270,15 @@ def per_seed(values):
 
 def table(task, runs, finals, unfinished):
     lines = [f"### {TASKS[task][3]}", ""]
-    if "adaptive_td" in runs:
-        lines += ["Critics: 'adaptive, Eq. 17 critics' regresses each critic on r + γ_i V(s') (ppo_adg.py's default "
-                  "since issue 11, grid `tetris_adaptive`); every other row, 'adaptive, T-step critics' included, ran "
-                  "before it, with critics on the T-step return G_t(γ_i) (today's `--critic-target mc`).", ""]
+    if task == "tetris":
+        targets = dict(CRITICS.get("tetris", {}))
+        if "adaptive_td" in runs:  # the adaptive runs of the two folders, told apart as in main()
+            targets["adaptive_mc"] = targets.pop("adaptive", set())
+            targets["adaptive_td"] = CRITICS.get("tetris_adaptive", {}).get("adaptive", set())
+        named = {t: [label(k) for k in sorted(runs, key=setting_order) if t in targets.get(k, set())] for t in ("td", "mc")}
+        lines += ["Critic targets, from each run's args.json: Eq. 17's r + γ_i V(s') (td, ppo_adg.py's default since "
+                  f"issue 11) for {', '.join(named['td']) or 'no row'}; the T-step return G_t(γ_i) (mc, the code "
+                  f"before; today's `--critic-target mc`) for {', '.join(named['mc']) or 'no row'}.", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
@@ -334,7 +347,9 @@ def adaptive_runs(folder):
     for path in sorted(folder.glob("gammas_c*_s*.csv")) if folder.is_dir() else []:
         c, seed = path.stem[len("gammas_c"):].split("_s")
         found.append(dict(seed=int(seed), c=float(c), gamma1_init=0.5, gamma2_init=0.99, updates=read_csv(path)))
-    for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+    if not folder.is_dir():
+        return found
+    for run in [folder] if (folder / "args.json").exists() else sorted(p for p in folder.iterdir() if p.is_dir()):
         updates = next((run / n for n in ("updates.csv", "updates.csv.gz") if (run / n).exists()), None)
         if updates and (run / "args.json").exists():
             args = json.loads((run / "args.json").read_text())
@@ -368,7 +383,8 @@ def coin_flip_groups(data):
               ("Tetris, T-step critics (mc)", "tetris", "tetris"),
               ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
               ("Episodic arm", "arm_episodic", "arm_episodic"), ("Continuing arm", "arm_continuing", "arm_continuing"),
-              ("Arm, the paper's δ (sac_delta; episodic, continuing)", "arm", "sac_delta")]
+              ("Episodic arm, the paper's δ (sac_delta)", "arm", "sac_delta/episodic"),
+              ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
     return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
             for title, task, folder in groups if adaptive_runs(data / folder)]
 

@@ -438,3 +438,14 @@ def test_three_links_and_one_link_run():
             if terminated or truncated:
                 env.reset()
     assert ArmEnv(n_links=1).obstacles == ()
+
+
+def test_make_vec_works_for_both_ids_with_the_spec_time_limit():
+    """The registered ids keep their limit in the spec, so gym.make_vec (sync) wraps each copy in it."""
+    for env_id, limit in (("PlanarArm-v0", 100), ("PlanarArmContinuing-v0", 5000)):
+        envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync")
+        obs, _ = envs.reset(seed=0)
+        assert obs.shape == (2, 6)
+        assert [e.spec.max_episode_steps for e in envs.envs] == [limit, limit]
+        envs.step(np.zeros((2, 2), np.float32))
+        envs.close()

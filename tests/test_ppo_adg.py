@@ -360,8 +360,20 @@ def test_sac_checkpoint_is_refused_and_left_alone(capsys, tmp_path):
                                buffer_size=100, run_dir=str(sac_dir), progress=False))
     before = snapshot(sac_dir)
     assert "checkpoint.pt" in before and "updates.csv" in before
-    assert_one_line_error(capsys, ["--resume", "--run-dir", str(sac_dir)], "not a ppo_adg.py checkpoint")
+    assert_one_line_error(capsys, ["--resume", "--run-dir", str(sac_dir)],
+                          "not a checkpoint of this version of ppo_adg.py")
     assert snapshot(sac_dir) == before  # no log cut back, no args.json rewritten
+
+
+def test_checkpoint_of_an_older_version_is_refused(capsys, tmp_path):
+    """A checkpoint written before --critic-target existed would otherwise resume with today's default
+    (Eq. 17 critics) in the middle of a T-step run: it is refused instead."""
+    run_dir = tmp_path / "old"
+    tiny_ppo(run_dir)
+    checkpoint = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    del checkpoint["args"]["critic_target"]
+    torch.save(checkpoint, run_dir / "checkpoint.pt")
+    assert_one_line_error(capsys, ["--resume", "--run-dir", str(run_dir)], "not a checkpoint of this version")
 
 
 def test_default_run_folder_name(tmp_path):

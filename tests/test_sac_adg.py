@@ -315,7 +315,7 @@ def test_ppo_checkpoint_is_refused_and_left_alone(capsys, tmp_path):
                                total_steps=32, run_dir=str(ppo_dir), progress=False))
     before = snapshot(ppo_dir)
     assert "checkpoint.pt" in before and "updates.csv" in before
-    assert_one_line_error(capsys, ["--resume", "--run-dir", str(ppo_dir)], "not a sac_adg.py checkpoint",
+    assert_one_line_error(capsys, ["--resume", "--run-dir", str(ppo_dir)], "not a checkpoint of this version of sac_adg.py",
                           main=sac_adg.main, prefix="sac_adg.py: error: ")
     assert snapshot(ppo_dir) == before
 
