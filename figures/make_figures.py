@@ -382,7 +382,8 @@ def coin_flip_groups(data):
     groups = [("Tetris, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
               ("Tetris, T-step critics (mc)", "tetris", "tetris"),
               ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
-              ("Episodic arm", "arm_episodic", "arm_episodic"), ("Continuing arm", "arm_continuing", "arm_continuing"),
+              ("Episodic arm (earlier δ)", "arm_episodic", "arm_episodic"),
+              ("Continuing arm (earlier δ)", "arm_continuing", "arm_continuing"),
               ("Episodic arm, the paper's δ (sac_delta)", "arm", "sac_delta/episodic"),
               ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
     return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
@@ -397,15 +398,15 @@ def coin_flip_figure(groups, out):
         if not rows:
             continue
         pooled = np.concatenate([r["null"] for r in rows])
-        ax.hist(pooled, bins=np.linspace(0.5, 0.99, 50), density=True, color="0.75", zorder=0,
-                label=f"coin-flip null ({len(rows)} runs x {NULL_DRAWS:,})")
+        ax.hist(pooled, bins=np.linspace(0.5, 0.99, 50), density=True, color="0.75", zorder=0, label="null")
         for i, r in enumerate(rows):
             ax.axvline(r["meeting"], color="tab:red", lw=1.2, label="meeting γ1, each seed" if i == 0 else None)
-        ax.axvline(PAPER_MEETING[task], color="black", ls="--", label=f"paper: {PAPER_MEETING[task]}")
-        ax.set(title=title, xlabel="γ1 where γ1 meets γ2", yticks=[])
-        ax.legend(fontsize=6, loc="upper right", framealpha=0.9)
-    fig.suptitle("Eq. 12 with each run's own σ and c, but fair-coin signs: where would γ1 meet γ2?", fontsize=9)
-    fig.tight_layout()
+        ax.axvline(PAPER_MEETING[task], color="black", ls="--", label="the paper's meeting γ1")
+        ax.set(title=f"{title}, {len(rows)} seeds", xlabel="γ1 where γ1 meets γ2", yticks=[])
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    labels[0] = f"coin-flip null: Eq. 12 replayed {NULL_DRAWS:,} times per run with its own σ and c, fair-coin signs"
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(out / "fig_null_meeting.png", dpi=120)
     plt.close(fig)
 
