@@ -15,6 +15,7 @@ where `make_figures.py` reads them; checkpoints stay under `runs/`.
 """
 
 import argparse
+import contextlib
 import gzip
 import os
 import shlex
@@ -96,12 +97,13 @@ def collect(run_dir, task):
 
 
 def main():
-    parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.")
+    parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.",
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("task", choices=sorted(GRIDS))
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
     parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: the task's)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
-    parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid")
+    parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
                         help="copy the logs of every run so far (finished or not) to figures/data/TASK, run nothing")
@@ -110,9 +112,10 @@ def main():
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root)
     if args.print_commands:
-        for run_dir, cmd in runs:
-            resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
-            print(shlex.join(cmd + resume))
+        with contextlib.suppress(BrokenPipeError):  # piped into head, say
+            for run_dir, cmd in runs:
+                resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
+                print(shlex.join(cmd + resume))
         return
     if args.collect:
         for run_dir, _ in runs:

@@ -403,7 +403,10 @@ def coin_flip_figure(groups, out):
             ax.axvline(r["meeting"], color="tab:red", lw=1.2, label="meeting γ1, each seed" if i == 0 else None)
         ax.axvline(PAPER_MEETING[task], color="black", ls="--", label="the paper's meeting γ1")
         ax.set(title=f"{title}, {len(rows)} seeds", xlabel="γ1 where γ1 meets γ2", yticks=[])
-    handles, labels = max((ax.get_legend_handles_labels() for ax in axes[0]), key=lambda hl: len(hl[1]))
+    handles, labels = [], []
+    for ax in axes[0]:  # the first panel that drew something: a skipped one has no legend entries
+        if not labels:
+            handles, labels = ax.get_legend_handles_labels()
     labels = [f"coin-flip null: Eq. 12 replayed {NULL_DRAWS:,} times per run with its own σ and c, fair-coin signs"
               if name == "null" else name for name in labels]
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
