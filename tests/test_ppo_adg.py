@@ -365,6 +365,18 @@ def test_sac_checkpoint_is_refused_and_left_alone(capsys, tmp_path):
     assert snapshot(sac_dir) == before  # no log cut back, no args.json rewritten
 
 
+def test_a_run_cut_off_before_its_first_checkpoint_starts_over(tmp_path):
+    """Logs but no checkpoint.pt (a kill in the first minutes): nothing to resume, so the same
+    command starts the run afresh instead of refusing the folder."""
+    run_dir = tmp_path / "cut"
+    run_dir.mkdir()
+    (run_dir / "updates.csv").write_text("global_step,update\n2048,1\n")
+    (run_dir / "episodes.csv").write_text("global_step,episode_return,lines,length\n")
+    assert tiny_ppo(run_dir)["updates"] == 1
+    rows = read_csv(run_dir / "updates.csv")
+    assert list(rows[0]) == ppo_adg.UPDATE_COLUMNS and len(rows) == 1
+
+
 def test_checkpoint_of_an_older_version_is_refused(capsys, tmp_path):
     """A checkpoint written before --critic-target existed would otherwise resume with today's default
     (Eq. 17 critics) in the middle of a T-step run: it is refused instead."""
