@@ -236,6 +236,21 @@ def test_default_limits_through_make_and_direct(env_id, mode):
     assert steps_until_truncated(gym.make(env_id, max_episode_steps=-1, obstacles=()), 6000) is None
 
 
+def step_clone_alongside(env, action, steps, return_clone=False):
+    """Pickle env, then step it and its clone with the same action until an episode ends (or `steps`
+    steps): every observation, reward, flag and info must agree. Returns whether it ended (or the clone)."""
+    clone = pickle.loads(pickle.dumps(env))
+    ended = False
+    for _ in range(steps):
+        ra, rb = env.step(action), clone.step(action)
+        np.testing.assert_array_equal(ra[0], rb[0])
+        assert ra[1:5] == rb[1:5]
+        ended = ra[2] or ra[3]
+        if ended:
+            break
+    return clone if return_clone else ended
+
+
 def test_made_env_with_time_limit_pickles_and_continues_identically():
     # sac_adg.py checkpoints pickle the whole made env, TimeLimit included
     env = gym.make("PlanarArmContinuing-v0", max_episode_steps=40)
@@ -243,14 +258,8 @@ def test_made_env_with_time_limit_pickles_and_continues_identically():
     action = np.array([0.3, -0.7], dtype=np.float32)
     for _ in range(20):
         env.step(action)
-    clone = pickle.loads(pickle.dumps(env))
-    for _ in range(25):
-        ra, rb = env.step(action), clone.step(action)
-        np.testing.assert_array_equal(ra[0], rb[0])
-        assert ra[1:5] == rb[1:5]
-        if ra[2] or ra[3]:
-            break
-    assert ra[2] or ra[3]  # the clone kept the TimeLimit's count (or both collided alike)
+    ended = step_clone_alongside(env, action, 25)
+    assert ended  # the clone kept the TimeLimit's count (or both collided alike)
 
 
 @pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], np.array([-np.inf, 0.5], np.float32)])
@@ -355,14 +364,7 @@ def test_pickle_round_trip_continues_identically():
     for _ in range(20):
         if any(env.step(env.action_space.sample())[2:4]):
             env.reset()
-    clone = pickle.loads(pickle.dumps(env))
-    action = np.array([0.3, -0.7], dtype=np.float32)
-    for _ in range(20):
-        ra, rb = env.step(action), clone.step(action)
-        np.testing.assert_array_equal(ra[0], rb[0])
-        assert ra[1:4] == rb[1:4]
-        if ra[2] or ra[3]:
-            break
+    clone = step_clone_alongside(env, np.array([0.3, -0.7], dtype=np.float32), 20, return_clone=True)
     assert clone.collides(clone.q) == env.collides(env.q)
 
 
