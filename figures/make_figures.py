@@ -138,13 +138,11 @@ def read_csv(path):
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
-CRITICS = {}  # Tetris setting -> the critic targets its runs used (args.json; none before issue 11: T-step)
-
-
 def load_task(folder):
-    """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}) for every run
-    folder under `folder`; notes each PPO run's critic target in CRITICS."""
-    runs, unfinished = {}, {}
+    """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}, {setting: critic
+    targets of its ppo_adg.py runs, from args.json: none there before issue 11, i.e. 'mc'}) for every
+    run folder under `folder`."""
+    runs, unfinished, critics = {}, {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
                 for name in ("episodes.csv", "updates.csv")]
@@ -152,12 +150,12 @@ def load_task(folder):
             run_args = json.loads((run / "args.json").read_text())
             setting, seed = run_setting(run_args)
             if "num_minibatches" in run_args:  # a ppo_adg.py run
-                CRITICS.setdefault(folder.name, {}).setdefault(setting, set()).add(run_args.get("critic_target", "mc"))
+                critics.setdefault(setting, set()).add(run_args.get("critic_target", "mc"))
             episodes, updates = read_csv(logs[0]), read_csv(logs[1])
             if episodes and updates:
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
                 unfinished[setting] = unfinished.get(setting, 0) + (not (run / "final.json").exists())
-    return runs, unfinished
+    return runs, unfinished, critics
 
 
 def run_setting(args):
@@ -268,14 +266,10 @@ def per_seed(values):
     return ", ".join(f"{v:.4g}" for v in values)
 
 
-def table(task, runs, finals, unfinished):
+def table(task, runs, finals, unfinished, critics):
     lines = [f"### {TASKS[task][3]}", ""]
-    if task == "tetris":
-        targets = dict(CRITICS.get("tetris", {}))
-        if "adaptive_td" in runs:  # the adaptive runs of the two folders, told apart as in main()
-            targets["adaptive_mc"] = targets.pop("adaptive", set())
-            targets["adaptive_td"] = CRITICS.get("tetris_adaptive", {}).get("adaptive", set())
-        named = {t: [label(k) for k in sorted(runs, key=setting_order) if t in targets.get(k, set())] for t in ("td", "mc")}
+    if critics:
+        named = {t: [label(k) for k in sorted(runs, key=setting_order) if t in critics.get(k, set())] for t in ("td", "mc")}
         lines += ["Critic targets, from each run's args.json: Eq. 17's r + γ_i V(s') (td, ppo_adg.py's default since "
                   f"issue 11) for {', '.join(named['td']) or 'no row'}; the T-step return G_t(γ_i) (mc, the code "
                   f"before; today's `--critic-target mc`) for {', '.join(named['mc']) or 'no row'}.", ""]
@@ -489,18 +483,20 @@ def main(argv=None):
     tables = ["# Tables 2-4: ours beside the paper's", "",
               "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
     for task in TASKS:
-        runs, unfinished = load_task(args.data / task)
+        runs, unfinished, critics = load_task(args.data / task)
         if task == "tetris":  # the adaptive row again with Eq. 17 critics; the committed grid used T-step ones
-            td_runs, td_unfinished = load_task(args.data / "tetris_adaptive")
-            if "adaptive" in td_runs:
-                runs["adaptive_td"], unfinished["adaptive_td"] = td_runs["adaptive"], td_unfinished["adaptive"]
-                runs["adaptive_mc"], unfinished["adaptive_mc"] = runs.pop("adaptive"), unfinished.pop("adaptive")
+            td = load_task(args.data / "tetris_adaptive")
+            if "adaptive" in td[0]:
+                for ours, theirs in zip((runs, unfinished, critics), td):  # runs, unfinished, critic targets
+                    if "adaptive" in ours:
+                        ours["adaptive_mc"] = ours.pop("adaptive")
+                    ours["adaptive_td"] = theirs["adaptive"]
         if not runs:
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
         curve_figure(task, runs, args.out)
         finals = gamma_figure(task, runs, args.out)
-        tables.append(table(task, runs, finals, unfinished))
+        tables.append(table(task, runs, finals, unfinished, critics))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
             print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     groups = coin_flip_groups(args.data)
