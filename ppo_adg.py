@@ -388,7 +388,7 @@ def train(args):
     logp_buf, rew_buf, done_buf = np.zeros((T, N), np.float32), np.zeros((T, N)), np.zeros((T, N), bool)
     val_buf, boot_buf = np.zeros((2, T, N), np.float32), np.zeros((2, T, N), np.float32)
     bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step", disable=not args.progress)
-    last_checkpoint = time.time()
+    saved_at = time.time()
     with run.stop_signals() as stopped_by:
         while state.update < num_updates and not stopped_by:
             t0 = time.time()
@@ -400,13 +400,14 @@ def train(args):
             for t in range(T):
                 obs_buf[t] = state.next_obs
                 with torch.no_grad():
-                    logp_all = torch.log_softmax(actor(torch.as_tensor(state.next_obs, dtype=torch.float32)), -1)
+                    x = torch.as_tensor(state.next_obs, dtype=torch.float32)  # once, for the actor and critics
+                    logp_all = torch.log_softmax(actor(x), -1)
                     # inverse-CDF sampling: a third of torch.multinomial's cost at this size
                     u = torch.rand(N, 1)
                     action = (logp_all.exp().cumsum(-1) < u).sum(-1, keepdim=True).clamp_(max=n_actions - 1)
                     logp_buf[t] = logp_all.gather(1, action).squeeze(1).numpy()
                     for i, critic in enumerate(critics):
-                        val_buf[i, t] = value(critic, state.next_obs).numpy()
+                        val_buf[i, t] = value(critic, x).numpy()
                 act_buf[t] = action = action.squeeze(1).numpy()
                 state.next_obs, reward, terminated, truncated, info = envs.step(action)
                 done = terminated | truncated
@@ -475,10 +476,9 @@ def train(args):
             bar.set_postfix(sps=int(T * N / dt), ret=f"{np.mean(returns):.2f}", lines=f"{np.mean(lines):.2f}",
                             g1=f"{state.gamma1:.4f}", refresh=False)
             bar.update(T * N)
-            due = time.time() > last_checkpoint + 60 * args.checkpoint_minutes
-            if stopped_by or state.update == num_updates or due:
+            if stopped_by or state.update == num_updates or time.time() > saved_at + 60 * args.checkpoint_minutes:
                 run.save_checkpoint(state, envs, **nets, optimizer=optimizer)
-                last_checkpoint = time.time()
+                saved_at = time.time()
     bar.close()
     envs.close()
     return run.finish(state, stopped_by)
