@@ -4,9 +4,7 @@
     python sac_adg.py --gamma 0.98 --seed 1              # fixed discount
     python sac_adg.py --gamma increasing --seed 1        # the Eq. 23 baseline
 
-The paper's value-network SAC (Haarnoja et al. 2018) on ppo_adg.py's skeleton: arguments, the
-discount rules, networks, env factory, run management, then the training loop in the
-order Algorithm A2 runs. Run folders and logs as ppo_adg.py's; `python play.py RUN` renders a run.
+The paper's value-network SAC (Haarnoja et al. 2018) on ppo_adg.py's skeleton; `python play.py RUN` renders a run.
 """
 import argparse
 import contextlib
@@ -32,7 +30,7 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 AGENT = "sac_adg"
-RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "progress", "torch_threads")  # a --resume may change
+RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "progress", "torch_threads", "device")  # --resume may set
 ARM_IDS = ("PlanarArm-v0", "PlanarArmContinuing-v0")
 
 
@@ -61,11 +59,15 @@ class Args:
     adapt_every: int = arg(100, "gradient steps per adaptation interval (Eq. 12/23, updates.csv)")
     max_episode_steps: int | None = arg(None, "time limit per episode (None: the env's)")
     env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see arm_env.ArmEnv)")
+    eval_every: int = arg(5_000, "env steps between greedy evaluations, and one at the end (0: none)")
+    eval_episodes: int = arg(10, "episodes per evaluation (the paper's 10 test episodes), seeded apart from training")
+    eval_max_steps: int = arg(1_000, "cap on an evaluation episode's length (or the env's time limit, if shorter)")
     runs_root: str = arg("runs", "folder of the run folders")
     run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
     checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
     torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
+    device: str = arg("cpu", "'cpu' or 'cuda': where the nets and their tensors live")
     progress: bool = arg(True, "a tqdm progress bar")
 
 
@@ -91,12 +93,16 @@ def check_args(args):
     if args.total_steps is None and not args.resume:
         raise UserError("--total-steps must be given for a new run")
     for name in ("total_steps", "learning_starts", "buffer_size", "batch_size", "adapt_every", "max_episode_steps",
-                 "torch_threads", "policy_lr", "q_lr", "c", "checkpoint_minutes"):
+                 "torch_threads", "policy_lr", "q_lr", "c", "checkpoint_minutes", "eval_episodes", "eval_max_steps"):
         value = getattr(args, name)
         if value is not None and not 0 < value < math.inf:  # also for nan; None: the env's limit, the run's budget
             raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
-    if not (args.alpha >= 0 and 0 < args.tau <= 1 and 0 < args.gamma1_init <= args.gamma2_init < 1):
-        raise UserError("need --alpha >= 0, 0 < --tau <= 1 and 0 < --gamma1-init <= --gamma2-init < 1")
+    if not (args.alpha >= 0 and 0 <= args.eval_every < math.inf and 0 < args.tau <= 1
+            and 0 < args.gamma1_init <= args.gamma2_init < 1):
+        raise UserError("need --alpha >= 0, --eval-every >= 0, 0 < --tau <= 1, 0 < --gamma1-init <= --gamma2-init < 1")
+    if args.device not in ("cpu", "cuda") or args.device == "cuda" and not torch.cuda.is_available():
+        raise UserError(f"--device must be cpu or cuda, got {args.device!r}" if args.device != "cuda" else
+                        f"--device cuda: torch sees no CUDA device (this torch build: {torch.__version__})")
     with contextlib.suppress(ValueError):  # not JSON: the error below
         if isinstance(json.loads(args.env_kwargs), dict):
             return
@@ -121,25 +127,19 @@ def parse_args(argv=None):
 
 # ---- the adaptive discount factor: the same three rules as ppo_adg.py, and Eq. 20's target ------
 def correction(delta_prev, delta, eps=1e-8):
-    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t, which damps the step of Eq. 12 while
-    the critic's TD error still moves a lot. sigma = 1 on the first update (delta_prev is None);
-    delta is floored at eps so sigma stays finite as delta -> 0. Here delta is V_psi1's squared
-    one-step TD error, averaged over the adaptation interval's batches."""
-    if delta_prev is None:
-        return 1.0
-    return 1.0 + abs(delta_prev - delta) / max(delta, eps)
+    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t (1 at first, delta floored at eps) damps Eq. 12's
+    step while the TD error moves a lot; delta: V_psi1's squared TD error, mean over the interval's batches."""
+    return 1.0 if delta_prev is None else 1.0 + abs(delta_prev - delta) / max(delta, eps)
 
 
 def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
-    """Eq. 12: move gamma1 up when mean A(gamma1) < mean A(gamma2), move gamma2 down when it is
-    greater, by c / sigma; do nothing when the means are equal or gamma1 == gamma2. A step that
-    would cross the other discount stops at it, so the two meet and adaptation is over for good."""
+    """Eq. 12: by c / sigma, gamma1 up if mean A(gamma1) < mean A(gamma2), gamma2 down if greater, nothing if equal
+    or met. A step never crosses the other discount: the two meet, and adaptation is over for good."""
     if gamma1 >= gamma2 or adv1_mean == adv2_mean:
         return gamma1, gamma2
-    step = c / sigma
     if adv1_mean < adv2_mean:
-        return min(gamma1 + step, gamma2), gamma2
-    return gamma1, max(gamma2 - step, gamma1)
+        return min(gamma1 + c / sigma, gamma2), gamma2
+    return gamma1, max(gamma2 - c / sigma, gamma1)
 
 
 def increase_discount(gamma, final=0.99):
@@ -148,22 +148,18 @@ def increase_discount(gamma, final=0.99):
 
 
 def soft_q_target(reward, terminated, v_next, gammas):
-    """Eq. 20's target r + gamma_i V'_psi_i(s') for every critic set i at once (v_next: K x B, gammas: K x 1).
-    A collision (terminal) has no future to bootstrap; a time limit is not terminal, so it bootstraps."""
+    """Eq. 20: r + gamma_i V'_psi_i(s') per set i (v_next: K x B); a collision (terminal) cuts it, a time limit not."""
     return reward + gammas * (1.0 - terminated) * v_next
 
 
 # ---- networks ----------------------------------------------------------------------------------
 class Critics(nn.Module):
-    """K independent ReLU MLPs n_in -> hidden -> 1 (one per discount gamma_i and twin), stored as
-    stacked weights (K, n_in, n_out): one batched matmul runs all K, so two critic sets cost little
-    more than one on a CPU, where small nets are dominated by per-op overhead."""
+    """K ReLU MLPs n_in -> hidden -> 1 (a gamma_i and twin each), stacked: one batched matmul runs all K."""
 
     def __init__(self, k, n_in, hidden):
         super().__init__()
-        sizes = [n_in, *hidden, 1]
         self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
-        for a, b in zip(sizes[:-1], sizes[1:]):
+        for a, b in zip([n_in, *hidden], [*hidden, 1]):
             bound = 1.0 / math.sqrt(a)  # nn.Linear's default init
             self.weights.append(nn.Parameter(torch.empty(k, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(k, 1, b).uniform_(-bound, bound)))
@@ -182,18 +178,14 @@ class Actor(nn.Module):
 
     def __init__(self, n_obs, n_act, hidden, low, high):
         super().__init__()
-        layers, width = [], n_obs
-        for h in hidden:
-            layers += [nn.Linear(width, h), nn.ReLU()]
-            width = h
-        self.net = nn.Sequential(*layers, nn.Linear(width, 2 * n_act))
+        layers = [m for a, b in zip([n_obs, *hidden], hidden) for m in (nn.Linear(a, b), nn.ReLU())]
+        self.net = nn.Sequential(*layers, nn.Linear(hidden[-1], 2 * n_act))
         self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
         self.register_buffer("bias", torch.tensor((high + low) / 2.0, dtype=torch.float32))
 
     def dist(self, obs):
         mean, log_std = self.net(obs).chunk(2, -1)
-        log_std = -5.0 + 0.5 * (2.0 - -5.0) * (torch.tanh(log_std) + 1)
-        return mean, log_std
+        return mean, -5.0 + 0.5 * (2.0 - -5.0) * (torch.tanh(log_std) + 1)
 
     def log_prob(self, mean, log_std, u=None, action=None):
         """log pi(a|s) of a = tanh(u) * scale + bias, given u or a (change of variables)."""
@@ -208,11 +200,11 @@ class Actor(nn.Module):
         u = mean + log_std.exp() * torch.randn_like(mean)  # reparameterised, so Eq. 21 has a gradient
         return torch.tanh(u) * self.scale + self.bias, self.log_prob(mean, log_std, u), mean, log_std
 
-    def act(self, obs, deterministic=False):  # one env action from a NumPy observation
+    def act(self, obs, deterministic=False):  # one env action from a NumPy observation; deterministic: no RNG
         with torch.no_grad():
-            mean, log_std = self.dist(torch.as_tensor(obs, dtype=torch.float32)[None])
+            mean, log_std = self.dist(torch.as_tensor(obs, dtype=torch.float32, device=self.scale.device)[None])
             u = mean if deterministic else mean + log_std.exp() * torch.randn_like(mean)
-            return (torch.tanh(u) * self.scale + self.bias)[0].numpy()
+            return (torch.tanh(u) * self.scale + self.bias)[0].cpu().numpy()
 
 
 def make_env(args, render_mode=None):
@@ -235,6 +227,9 @@ def make_env(args, render_mode=None):
 EPISODE_COLUMNS = ["global_step", "episode_return", "length", "goal_reached", "collision", "paths"]
 UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
                   "adv1_mean", "adv2_mean", "q_loss1", "q_loss2", "v_loss1", "v_loss2", "policy_loss", "sps"]
+EVAL_COLUMNS = ["global_step", "episode", "episode_return", "goal_reached", "collision", "paths", "length", "capped",
+                "train_cpu_s"]
+EVAL_SEED = 1_000_000  # evaluation episode k is seeded seed + EVAL_SEED + k: never a training episode
 
 
 @dataclass
@@ -255,31 +250,31 @@ class LoopState:
     met_step: int | None = None
     update: int = 0
     global_step: int = 0
-    wall_time: float = 0.0  # seconds spent training, over all sessions
+    wall_time: float = 0.0  # seconds spent training, over all sessions (evaluations excluded)
+    cpu_time: float = 0.0  # CPU seconds of the process spent training (evaluations excluded)
 
 
 class RunFolder:
-    """The run folder (args.json, episodes.csv, updates.csv, checkpoint.pt, final.json). RunFolder(args)
-    checks the arguments and finds the folder: a new run needs a fresh one; a resume loads the
-    checkpoint and its arguments but for RESUME_OVERRIDES (total_steps None keeps the run's own)."""
+    """The run folder (args.json, episodes/updates/evals.csv, checkpoint.pt, final.json), checked and found: a new
+    run needs a fresh one; a resume loads the checkpoint and its args but RESUME_OVERRIDES (None: the run's own)."""
 
     def __init__(self, args):
         check_args(args)
         gamma = parse_gamma(args.gamma)  # default folder <env>__<adaptive|increasing|fixed<gamma>>__s<seed>
         mode = gamma if isinstance(gamma, str) else f"fixed{gamma!r}"
         self.dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode}__s{args.seed}")
-        self.checkpoint, self.logs, path = None, {}, os.path.join(self.dir, "checkpoint.pt")
-        if not args.resume and os.path.exists(path):  # logs without a checkpoint: a run cut off, start over
+        self.checkpoint, self.logs, self.path = None, {}, os.path.join(self.dir, "checkpoint.pt")
+        if not args.resume and os.path.exists(self.path):  # logs without a checkpoint: a run cut off, start over
             raise UserError(f"{self.dir} already holds a run: pass --resume, or another --run-dir")
-        if args.resume and not os.path.isfile(path):
-            raise UserError(f"--resume: no checkpoint at {path}")
+        if args.resume and not os.path.isfile(self.path):
+            raise UserError(f"--resume: no checkpoint at {self.path}")
         if args.resume:
-            self.checkpoint = ck = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+            self.checkpoint = ck = torch.load(self.path, "cpu", weights_only=False)  # our own pickle: trusted only
             keys = (vars(Args()).keys(), LoopState.__dataclass_fields__.keys())  # older versions differ
             if not isinstance(ck, dict) or ck.get("agent") != AGENT or (ck["args"].keys(), ck["state"].keys()) != keys:
-                raise UserError(f"--resume: {path} is not a checkpoint of this version of {AGENT}.py")
-            args = Args(**{**self.checkpoint["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
-                                                         if getattr(args, k) is not None}})
+                raise UserError(f"--resume: {self.path} is not a checkpoint of this version of {AGENT}.py")
+            args = Args(**{**ck["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
+                                            if getattr(args, k) is not None}})
         self.args = dataclasses.replace(args, run_dir=self.dir)
 
     def open_logs(self):
@@ -289,29 +284,22 @@ class RunFolder:
             json.dump(dataclasses.asdict(self.args), f, indent=2)
         with contextlib.suppress(FileNotFoundError):  # unfinished until the loop ends
             os.remove(os.path.join(self.dir, "final.json"))
-        for name, columns in (("episodes", EPISODE_COLUMNS), ("updates", UPDATE_COLUMNS)):
+        for name, columns in (("episodes", EPISODE_COLUMNS), ("updates", UPDATE_COLUMNS), ("evals", EVAL_COLUMNS)):
             file = self.logs[name] = open(os.path.join(self.dir, name + ".csv"), "r+" if self.checkpoint else "w",
-                                          newline="")
-            if self.checkpoint:
-                file.truncate(self.checkpoint["log_sizes"][name])
-                file.seek(self.checkpoint["log_sizes"][name])
+                                          newline="", buffering=1)  # line-buffered: each row is on disk at once
+            if self.checkpoint:  # rows written after the checkpoint are cut off
+                file.seek(file.truncate(self.checkpoint["log_sizes"][name]))
             else:
                 csv.writer(file).writerow(columns)
-        return csv.writer(self.logs["episodes"]), csv.writer(self.logs["updates"])
-
-    def flush_logs(self):
-        for file in self.logs.values():
-            file.flush()
+        return [csv.writer(file) for file in self.logs.values()]  # episodes, updates, evals
 
     def save_checkpoint(self, state, env, **parts):
         """parts: the nets and the optimizer, each saved by its state_dict()."""
-        self.flush_logs()
-        path = os.path.join(self.dir, "checkpoint.pt")
         torch.save({"agent": AGENT, "args": dataclasses.asdict(self.args), "state": vars(state),
                     "log_sizes": {name: file.tell() for name, file in self.logs.items()},
                     "torch_rng": torch.get_rng_state(), "env": pickle.dumps(env),  # mid-episode, np_random too
-                    **{name: part.state_dict() for name, part in parts.items()}}, path + ".tmp")
-        os.replace(path + ".tmp", path)  # a kill mid-save never leaves a broken checkpoint
+                    **{name: part.state_dict() for name, part in parts.items()}}, self.path + ".tmp")
+        os.replace(self.path + ".tmp", self.path)  # a kill mid-save never leaves a broken checkpoint
 
     def load_checkpoint(self, **parts):
         """Resume: each part's state_dict and torch's RNG put back in place; returns (loop state, env)."""
@@ -322,8 +310,7 @@ class RunFolder:
 
     @contextlib.contextmanager
     def stop_signals(self):
-        """Ctrl-C or SIGTERM: stop after the current step (yields the signals received); a second
-        one stops at once. The old handlers come back on exit."""
+        """Ctrl-C or SIGTERM: stop after the current step (yields the signals received), a second one at once."""
         received = []
         def on_signal(signum, frame):
             if received:
@@ -337,23 +324,38 @@ class RunFolder:
                 signal.signal(s, handler)
 
     def finish(self, state, stopped_by):
-        """Close the logs. A stopped run exits 128 + signal number (130 Ctrl-C, 143 SIGTERM); a
-        finished one writes final.json and returns it."""
+        """Close the logs. Stopped: exit 128 + signal (130 Ctrl-C, 143 SIGTERM); finished: write final.json."""
         for file in self.logs.values():
             file.close()
         if stopped_by:
             print(f"interrupted: checkpoint at step {state.global_step} in {self.dir}; continue with --resume",
                   file=sys.stderr)
             raise SystemExit(128 + stopped_by[0])
-        final = {"total_steps": state.global_step, "updates": state.update, "gamma1": state.gamma1,
-                 "gamma2": state.gamma2, "met_update": state.met_update, "met_step": state.met_step,
-                 "wall_time_s": round(state.wall_time, 2)}
+        final = dict(total_steps=state.global_step, updates=state.update, gamma1=state.gamma1, gamma2=state.gamma2,
+                     met_update=state.met_update, met_step=state.met_step, wall_time_s=round(state.wall_time, 2))
         with open(os.path.join(self.dir, "final.json"), "w") as f:
             json.dump(final, f, indent=2)
         return final
 
 
 # ---- training: Algorithm A2 ---------------------------------------------------------------------
+def evaluate(actor, args):
+    """evals.csv's rows of eval_episodes greedy episodes (tanh of the mean action), episode k in a fresh env seeded
+    seed + EVAL_SEED + k, cut at eval_max_steps or the time limit if shorter; draws no random number of training."""
+    limits = [args.eval_max_steps, args.max_episode_steps, gym.spec(args.env_id).max_episode_steps]
+    env, rows = make_env(dataclasses.replace(args, max_episode_steps=min(x for x in limits if x))), []
+    for k in range(args.eval_episodes):
+        obs, ret, length, goal, done = env.reset(seed=args.seed + EVAL_SEED + k)[0], 0.0, 0, False, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(actor.act(obs, deterministic=True))  # tanh(mean)
+            ret, length, goal = ret + float(reward), length + 1, goal or bool(info.get("goal_reached", False))
+            done = terminated or truncated
+        arm = [int(goal), int(info["collision"]), info["paths"]] if "paths" in info else [""] * 3  # as episodes.csv
+        rows.append([k, f"{ret:.6g}", *arm, length, bool(truncated and not terminated)])  # capped: cut by the limit
+    env.close()
+    return rows
+
+
 def train(args):
     """Algorithm A2 (adaptive), or SAC with a fixed or Eq. 23 discount; returns final.json's summary."""
     run = RunFolder(args)
@@ -361,19 +363,19 @@ def train(args):
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     torch.manual_seed(args.seed)
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # --device cuda: deterministic cuBLAS (read by it only)
     env = make_env(args)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
     low, high = env.action_space.low.astype(np.float32), env.action_space.high.astype(np.float32)
     hidden = [int(h) for h in args.hidden.split(",")]
     n_sets, n_q = (2 if mode == "adaptive" else 1), (2 if args.twin_q else 1)  # critic sets, Q nets per set
     # A2 lines 2 and 1: the networks phi, psi_i, theta_i (a critic set per discount), then the discounts
-    actor = Actor(n_obs, n_act, hidden, low, high)
-    qf = Critics(n_sets * n_q, n_obs + n_act, hidden)  # Q_theta_i, n_q per set
-    vf = Critics(n_sets, n_obs, hidden)  # V_psi_i
-    vf_target = copy.deepcopy(vf)  # V'_psi_i, Polyak-averaged
+    actor = Actor(n_obs, n_act, hidden, low, high).to(args.device)  # initialised on the CPU, then moved
+    qf = Critics(n_sets * n_q, n_obs + n_act, hidden).to(args.device)  # Q_theta_i, n_q per set
+    vf = Critics(n_sets, n_obs, hidden).to(args.device)  # V_psi_i
+    vf_target = copy.deepcopy(vf).requires_grad_(False)  # V'_psi_i, Polyak-averaged
     nets = {"actor": actor, "qf": qf, "vf": vf, "vf_target": vf_target}
-    # One Adam over all nets: the losses touch disjoint parameters (Eq. 21 reads Q through detached
-    # weights), so one backward of their sum is SAC's simultaneous update at one fused optimizer call.
+    # One fused Adam: the losses touch disjoint parameters (Eq. 21 reads Q detached), one backward: SAC's joint update
     optimizer = torch.optim.Adam([{"params": actor.parameters(), "lr": args.policy_lr},
                                   {"params": [*qf.parameters(), *vf.parameters()], "lr": args.q_lr}], fused=True)
     if run.checkpoint:
@@ -383,44 +385,39 @@ def train(args):
         state = LoopState(gamma1=gamma1, gamma2=args.gamma2_init if mode == "adaptive" else gamma1,
                           np_rng=np.random.default_rng(args.seed), obs=env.reset(seed=args.seed)[0],
                           replay=np.zeros((args.buffer_size, 2 * n_obs + n_act + 2), np.float32))
-    episodes_csv, updates_csv = run.open_logs()
-    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:1 if state.met_update else n_sets])  # sets training
+    episodes_csv, updates_csv, evals_csv = run.open_logs()
+    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:1 if state.met_update else n_sets], device=args.device)
     bar = tqdm(total=args.total_steps, initial=state.global_step, unit="step", disable=not args.progress, mininterval=1)
-    t_start = t_log = t_checkpoint = time.monotonic()
-    step_log, wall_before = state.global_step, state.wall_time
+    t_log = t_checkpoint = time.monotonic()
+    # the run's training time: the clocks' time since these origins, which each evaluation moves past itself
+    step_log, wall_origin, cpu_origin = state.global_step, t_log - state.wall_time, time.process_time() - state.cpu_time
     with run.stop_signals() as stopped_by:
         while state.global_step < args.total_steps and not stopped_by:
             state.global_step = step = state.global_step + 1
-            # ---- act and store the transition in the replay memory D (section 5.2) ----
-            warmup = step <= args.learning_starts  # uniform-random actions until the buffer has some
+            # ---- act (uniform-random until learning starts), store the transition in the replay memory D (5.2) ----
+            warmup = step <= args.learning_starts
             action = state.np_rng.uniform(low, high).astype(np.float32) if warmup else actor.act(state.obs)
             next_obs, reward, terminated, truncated, info = env.step(action)
             # the replay memory, row (step - 1) mod size; next_obs is the true final obs, also when truncated
             transition = [state.obs, action, [reward, terminated], next_obs]
             state.replay[(step - 1) % args.buffer_size] = np.concatenate(transition)
             state.ep_return, state.ep_length = state.ep_return + float(reward), state.ep_length + 1
-            state.ep_goal = state.ep_goal or bool(info.get("goal_reached", False))
-            state.obs = next_obs
+            state.ep_goal, state.obs = state.ep_goal or bool(info.get("goal_reached", False)), next_obs
             if terminated or truncated:
-                arm = "paths" in info  # other envs leave the arm columns empty
                 state.recent.append((state.ep_goal, info.get("paths", np.nan)))  # Table 3 and 4 measures
-                arm_columns = [int(state.ep_goal), int(info["collision"]), info["paths"]] if arm else ["", "", ""]
-                episodes_csv.writerow([step, f"{state.ep_return:.6g}", state.ep_length, *arm_columns])
-                run.flush_logs()
-                state.ep_return, state.ep_length, state.ep_goal = 0.0, 0, False
-                state.obs, _ = env.reset()
-
+                arm = [int(state.ep_goal), int(info["collision"]), info["paths"]] if "paths" in info else [""] * 3
+                episodes_csv.writerow([step, f"{state.ep_return:.6g}", state.ep_length, *arm])  # arm columns or empty
+                state.ep_return, state.ep_length, state.ep_goal, state.obs = 0.0, 0, False, env.reset()[0]
             if step > args.learning_starts:
                 state.update += 1
                 k = len(gammas)  # critic sets still training: 2 until gamma1 meets gamma2
                 # ---- A2 line 4: sample M = batch_size transitions from D, uniformly ----
                 rows = state.np_rng.integers(0, min(step, args.buffer_size), args.batch_size)
-                batch = torch.from_numpy(state.replay[rows])
+                batch = torch.from_numpy(state.replay[rows]).to(args.device)
                 b_obs, b_act, b_rew, b_term, b_next = batch.split([n_obs, n_act, 1, 1, n_obs], dim=1)
                 b_rew, b_term = b_rew.squeeze(1), b_term.squeeze(1)
                 a_pi, logp_pi, mean, log_std = actor.sample(b_obs)  # one sample serves Eq. 19 and Eq. 21
-                with torch.no_grad():
-                    v_next = vf_target(b_next, k)
+                v_next = vf_target(b_next, k)
                 q = qf(torch.cat([b_obs, b_act], 1), k * n_q).view(k, n_q, -1)  # set x twin x batch
                 # twin Q (Haarnoja et al. 2018): a departure, the min of two Q nets wherever Q is used (README)
                 q_pi = qf(torch.cat([b_obs, a_pi], 1), k * n_q, detach=True).view(k, n_q, -1).min(1).values
@@ -437,14 +434,13 @@ def train(args):
                         logp_b = actor.log_prob(mean, log_std, action=b_act)  # log pi of the batch's actions
                         adv_means = (q.min(1).values - args.alpha * logp_b - v).mean(1).tolist()
                     # ---- A2 lines 6-12: move the discounts before this step trains with them ----
-                    sigma = correction(state.delta_prev, delta)  # Eq. 13
-                    state.delta_prev = delta
+                    sigma, state.delta_prev = correction(state.delta_prev, delta), delta  # Eq. 13
                     if mode == "increasing":
                         state.gamma1 = state.gamma2 = increase_discount(state.gamma1, args.gamma2_init)  # Eq. 23
                     elif k == 2:
                         state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2, *adv_means,
                                                                      sigma, args.c)  # Eq. 12
-                    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k])
+                    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k], device=args.device)
                 # ---- A2 lines 13-15: one gradient step of Q_theta_i, pi and V_psi_i (Eqs. 19-21) ----
                 q_target = soft_q_target(b_rew, b_term, v_next, gammas)  # Eq. 20
                 v_target = (q_pi - args.alpha * logp_pi).detach()  # Eq. 19, a ~ pi
@@ -456,27 +452,28 @@ def train(args):
                 optimizer.step()
                 with torch.no_grad():
                     torch._foreach_lerp_(list(vf_target.parameters()), list(vf.parameters()), args.tau)
-
                 if adapt_now:  # ---- log (gamma1, gamma2: after this interval's step) ----
                     now = time.monotonic()
                     sps, t_log, step_log = (step - step_log) / max(now - t_log, 1e-9), now, step
                     pad = [""] * (2 - k)  # set 2's columns stay empty while it does not train
-                    adv, ql, vl = adv_means + pad, q_loss.tolist() + pad, v_loss.tolist() + pad
-                    values = [adv[0], adv[1], ql[0], ql[1], vl[0], vl[1], policy_loss.item()]
+                    values = adv_means + pad + q_loss.tolist() + pad + v_loss.tolist() + pad + [policy_loss.item()]
                     updates_csv.writerow([step, state.update, repr(state.gamma1), repr(state.gamma2), f"{sigma:.6g}",
                                           f"{delta:.6g}", *(repr(g) if g != "" else "" for g in adv_gammas),
                                           *(v if v == "" else f"{v:.6g}" for v in values), f"{sps:.1f}"])
-                    run.flush_logs()
                     if k == 2 and state.gamma1 == state.gamma2:  # met: set 2 is no longer computed or trained
-                        state.met_update, state.met_step = state.update, step
-                        gammas = gammas[:1]
+                        state.met_update, state.met_step, gammas = state.update, step, gammas[:1]
                         tqdm.write(f"gamma1 met gamma2 at {state.gamma1:.4f} (step {step}); set 2 stops training")
                     goals, paths = zip(*state.recent) if state.recent else ([np.nan], [np.nan])
                     bar.set_postfix(sps=f"{sps:.0f}", gamma1=f"{state.gamma1:.3f}", refresh=False,
                                     success=f"{np.mean(goals):.2f}", paths=f"{np.mean(paths):.2f}")
             bar.update(1)
+            if args.eval_every and (step % args.eval_every == 0 or step == args.total_steps):  # greedy episodes
+                t_eval, state.cpu_time = time.monotonic(), time.process_time() - cpu_origin  # train_cpu_s
+                evals_csv.writerows([step, *row, round(state.cpu_time, 1)] for row in evaluate(actor, args))
+                dt = time.monotonic() - t_eval  # evaluations are not training time
+                wall_origin, t_log, cpu_origin = wall_origin + dt, t_log + dt, time.process_time() - state.cpu_time
             if stopped_by or step == args.total_steps or time.monotonic() - t_checkpoint > 60 * args.checkpoint_minutes:
-                state.wall_time = wall_before + time.monotonic() - t_start
+                state.wall_time, state.cpu_time = time.monotonic() - wall_origin, time.process_time() - cpu_origin
                 run.save_checkpoint(state, env, **nets, optimizer=optimizer)
                 t_checkpoint = time.monotonic()
     bar.close()
@@ -485,9 +482,8 @@ def train(args):
 
 
 def main(argv=None):
-    args = parse_args(argv)
     try:
-        return train(args)
+        return train(parse_args(argv))
     except UserError as e:
         print(f"{AGENT}.py: error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -84,7 +84,7 @@ def run_sac_adg(gamma, args, run_dir, separate_adams=False):
     argv = ["--gamma", gamma, "--seed", "0", "--env-id", "Timed-v0", "--total-steps",
             str(args.learning_starts + args.warmup + args.steps), "--learning-starts", str(args.learning_starts),
             "--hidden", args.hidden, "--batch-size", str(args.batch_size), "--run-dir", run_dir,
-            "--torch-threads", "1", "--no-progress", "--checkpoint-minutes", "1e9"]
+            "--torch-threads", "1", "--no-progress", "--checkpoint-minutes", "1e9", "--eval-every", "0"]
     if gamma == "adaptive":
         argv += ["--c", "1e-9"]  # keep both critic sets training for the whole timed window
     torch.optim.Adam = SeparateAdams if separate_adams else ADAM

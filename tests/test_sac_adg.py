@@ -1,10 +1,12 @@
 """Tests of sac_adg.py: the discount rules against hand computation, the Q target at episode edges,
 the networks' bookkeeping, the critic sets' roles, bad inputs, and smoke runs as a user types them
-(subprocess, tiny budgets): determinism, resume, Ctrl-C / SIGTERM, play.py.
+(subprocess, tiny budgets): determinism, resume, Ctrl-C / SIGTERM, greedy evaluations, play.py.
 The learning checks at the end are `slow` (minutes; run with `python -m pytest -m slow`)."""
 import csv
 import json
 import math
+import os
+import pickle
 import shutil
 import signal
 import subprocess
@@ -26,8 +28,9 @@ from test_ppo_adg import assert_one_line_error, interrupt_and_resume, snapshot  
 BUDGET = 1500
 # small nets and batches keep each smoke run to a few seconds; the code path is the default one
 TINY = ["--learning-starts", "500", "--adapt-every", "25", "--hidden", "32,32", "--batch-size", "64", "--no-progress"]
-# a large step size c makes gamma1 and gamma2 meet within the tiny budget
-ADAPTIVE = ["--gamma", "adaptive", "--seed", "3", "--env-id", "PlanarArm-v0", "--c", "0.1", *TINY]
+# a large step size c makes gamma1 and gamma2 meet within the tiny budget; 2 greedy episodes every 250 steps
+ADAPTIVE = ["--gamma", "adaptive", "--seed", "3", "--env-id", "PlanarArm-v0", "--c", "0.1", *TINY,
+            "--eval-every", "250", "--eval-episodes", "2"]
 FINAL_KEYS = {"total_steps", "updates", "gamma1", "gamma2", "met_update", "met_step", "wall_time_s"}
 
 
@@ -51,8 +54,8 @@ def rows(path):
 
 
 def without_sps(path):
-    """updates.csv minus its wall-clock column, which is the one thing that may differ."""
-    return [{k: v for k, v in r.items() if k != "sps"} for r in rows(path)]
+    """A log minus its timings (updates.csv's sps, evals.csv's train_cpu_s), the one thing that may differ."""
+    return [{k: v for k, v in r.items() if k not in ("sps", "train_cpu_s")} for r in rows(path)]
 
 
 def assert_same_run(run_dir, ref_dir):
@@ -246,7 +249,8 @@ def test_a_constant_second_critic_set_moves_only_a_gamma2(tmp_path, monkeypatch)
 def test_parse_args_only_parses_and_check_args_checks():
     args = sac_adg.parse_args(["--tau", "0", "--env-kwargs", '{"noise_std": 0.1}', "--hidden", "64,32"])
     assert isinstance(args, sac_adg.Args) and args.tau == 0.0 and args.env_kwargs == '{"noise_std": 0.1}'
-    assert args.hidden == "64,32" and args.total_steps == 60_000 and args.c == 0.01
+    assert args.hidden == "64,32" and args.total_steps == 60_000 and args.c == 0.01 and args.device == "cpu"
+    assert (args.eval_every, args.eval_episodes, args.eval_max_steps) == (5000, 10, 1000)
     assert issubclass(sac_adg.UserError, ValueError)
     with pytest.raises(sac_adg.UserError, match="--tau"):
         sac_adg.check_args(args)
@@ -295,12 +299,36 @@ def test_bad_gamma_from_the_shell():
     (["--tau", "0"], ["--tau"]),
     (["--hidden", "32x"], ["--hidden", "32x"]),
     (["--resume"], ["--resume", "no checkpoint"]),
+    (["--eval-every", "-1"], ["--eval-every"]),
+    (["--eval-episodes", "0"], ["--eval-episodes", "0"]),
+    (["--eval-max-steps", "-3"], ["--eval-max-steps", "-3"]),
+    (["--device", "tpu"], ["--device", "tpu"]),
 ])
 def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
     run_dir = tmp_path / "r"
     assert_one_line_error(capsys, ["--gamma", "0.9", "--run-dir", str(run_dir), "--no-progress", *flags], *words,
                           main=sac_adg.main, prefix="sac_adg.py: error: ")
     assert not run_dir.exists()
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_device_cuda_without_a_gpu_is_one_line(capsys, tmp_path):
+    assert_one_line_error(capsys, ["--device", "cuda", "--run-dir", str(tmp_path / "r"), "--no-progress"],
+                          "--device cuda", "no CUDA device", torch.__version__, main=sac_adg.main,
+                          prefix="sac_adg.py: error: ")
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("flag", ["--eval-every", "--eval-episodes", "--eval-max-steps"])
+@pytest.mark.parametrize("value", ["nan", "-2", "1.5"])
+def test_bad_eval_flags_are_one_line(flag, value, capsys, tmp_path):
+    """From the command line (nan and 1.5 are not integers: argparse's line) and from Python (nan, inf)."""
+    line = assert_one_line_error(capsys, [flag, value, "--run-dir", str(tmp_path / "r")], flag, main=sac_adg.main,
+                                 prefix="")
+    assert ": error: " in line and not (tmp_path / "r").exists()
+    for bad in (math.nan, math.inf, -1):
+        with pytest.raises(sac_adg.UserError, match=flag):
+            sac_adg.check_args(sac_adg.Args(**{flag[2:].replace("-", "_"): bad}))
 
 
 def test_bad_env_in_the_default_folder_leaves_nothing(capsys, tmp_path):
@@ -365,7 +393,8 @@ def sac_runs(tmp_path_factory):
              [*ADAPTIVE, "--total-steps", "1100", "--run-dir", str(runs["part"])],
              # continuing arm, a short time limit and a buffer smaller than the run: it wraps around
              ["--gamma", "adaptive", "--seed", "2", "--env-id", "PlanarArmContinuing-v0", "--max-episode-steps", "60",
-              "--buffer-size", "1000", *TINY, "--total-steps", str(BUDGET), "--run-dir", str(runs["cont"])],
+              "--buffer-size", "1000", *TINY, "--total-steps", str(BUDGET), "--run-dir", str(runs["cont"]),
+              "--eval-every", "500", "--eval-episodes", "3", "--eval-max-steps", "40"],
              # the paper-literal one-Q-per-set path; default folder names
              ["--gamma", "0.9", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-twin-q", *TINY,
               "--total-steps", str(BUDGET), "--runs-root", str(root)],
@@ -376,7 +405,8 @@ def sac_runs(tmp_path_factory):
 
 def check_logs(run_dir, mode, budget=BUDGET):
     eps, ups = rows(run_dir / "episodes.csv"), rows(run_dir / "updates.csv")
-    for name, cols in (("episodes.csv", sac_adg.EPISODE_COLUMNS), ("updates.csv", sac_adg.UPDATE_COLUMNS)):
+    for name, cols in (("episodes.csv", sac_adg.EPISODE_COLUMNS), ("updates.csv", sac_adg.UPDATE_COLUMNS),
+                       ("evals.csv", sac_adg.EVAL_COLUMNS)):
         assert (run_dir / name).read_text().splitlines()[0] == ",".join(cols)
     assert len(ups) == (budget - 500) // 25
     assert [int(r["update"]) for r in ups] == list(range(25, budget - 500 + 1, 25))
@@ -478,6 +508,7 @@ def test_continuing_smoke_time_limit_and_replay_rows(sac_runs):
 
 def test_same_seed_same_logs(sac_runs):
     assert_same_run(sac_runs["again"], sac_runs["adaptive"])
+    assert without_sps(sac_runs["again"] / "evals.csv") == without_sps(sac_runs["adaptive"] / "evals.csv")
 
 
 def test_resume_equals_uninterrupted(sac_runs):
@@ -490,6 +521,9 @@ def test_resume_equals_uninterrupted(sac_runs):
     assert p.returncode == 0, p.stderr
     assert json.loads((run_dir / "args.json").read_text())["total_steps"] == BUDGET
     assert_same_run(run_dir, sac_runs["adaptive"])
+    evals = without_sps(run_dir / "evals.csv")  # the 1100-step run's last evaluation stays, the rest as unbroken
+    assert [r for r in evals if r["global_step"] != "1100"] == without_sps(sac_runs["adaptive"] / "evals.csv")
+    assert [r["episode"] for r in evals if r["global_step"] == "1100"] == ["0", "1"]
 
 
 @pytest.fixture(scope="module")
@@ -516,12 +550,104 @@ def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrup
     state = ckpt["state"]
     assert 500 + 25 <= state["global_step"] <= BUDGET and state["update"] == state["global_step"] - 500
     assert len(info["rows"]) == state["update"] // 25 >= 1
-    assert ckpt["log_sizes"] == info["sizes"] and f"step {state['global_step']} " in lines[0]
+    assert {n: ckpt["log_sizes"][n] for n in info["sizes"]} == info["sizes"]  # evals.csv's too: see the Ctrl-C test
+    assert f"step {state['global_step']} " in lines[0]
     if sig == signal.SIGTERM:
         assert info["budget_kept"] == BUDGET
     assert_same_run(info["dir"], sac_runs["adaptive"])
+    assert without_sps(info["dir"] / "evals.csv") == without_sps(sac_runs["adaptive"] / "evals.csv")
     args = json.loads((info["dir"] / "args.json").read_text())
     assert args["total_steps"] == BUDGET
+
+
+# ---- greedy evaluation ----------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id,limit", [("PlanarArm-v0", None), ("PlanarArmContinuing-v0", 60)])
+def test_evals_leave_training_unchanged(env_id, limit, tmp_path):
+    """One seed with and without evaluations: the same logs, and at the end the same random states
+    (torch's, the loop's generator, the training env's), replay memory and nets."""
+    kw = dict(env_id=env_id, max_episode_steps=limit, total_steps=300, eval_episodes=2)
+    tiny_sac(tmp_path / "none", eval_every=0, **kw)
+    tiny_sac(tmp_path / "evals", eval_every=50, **kw)
+    assert_same_run(tmp_path / "evals", tmp_path / "none")
+    assert rows(tmp_path / "none" / "evals.csv") == [] and len(rows(tmp_path / "evals" / "evals.csv")) == 6 * 2
+    a, b = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False) for d in ("none", "evals"))
+    assert torch.equal(a["torch_rng"], b["torch_rng"]) and np.array_equal(a["state"]["replay"], b["state"]["replay"])
+    assert a["state"]["np_rng"].bit_generator.state == b["state"]["np_rng"].bit_generator.state
+    envs = [pickle.loads(ck["env"]).unwrapped for ck in (a, b)]
+    assert envs[0].np_random.bit_generator.state == envs[1].np_random.bit_generator.state
+    assert all(torch.equal(a[net][k], b[net][k]) for net in ("actor", "qf", "vf", "vf_target") for k in a[net])
+
+
+def test_evals_csv_steps_episodes_and_caps(sac_runs, tmp_path):
+    """K rows (episodes 0..K-1) every --eval-every steps and at the end; the cap is the smaller of
+    --eval-max-steps and the time limit, and an episode it cuts short is `capped`, one that ends
+    (episodic arm: goal or collision; continuing arm: collision) is not."""
+    tiny_sac(tmp_path / "cap", total_steps=230, eval_every=100, eval_episodes=3, eval_max_steps=15)
+    runs = {"cap": (tmp_path / "cap", [100, 200, 230], 3, 15), "adaptive": (sac_runs["adaptive"], range(250, 1501, 250),
+            2, 100), "cont": (sac_runs["cont"], [500, 1000, 1500], 3, 40)}  # (run, steps, K, cap): 100, 60 the limits
+    for name, (run_dir, steps, k, cap) in runs.items():
+        evals = rows(run_dir / "evals.csv")
+        assert [(int(r["global_step"]), int(r["episode"])) for r in evals] == [(s, i) for s in steps for i in range(k)]
+        for r in evals:
+            ended = r["collision"] == "1" or (name != "cont" and r["goal_reached"] == "1")
+            assert r["capped"] == str(not ended) and (int(r["length"]) == cap if r["capped"] == "True"
+                                                      else 0 < int(r["length"]) <= cap), (name, r)
+        cpu = [float(r["train_cpu_s"]) for r in evals]
+        assert cpu == sorted(cpu) and cpu[-1] > 0
+    assert any(r["capped"] == "True" for r in rows(tmp_path / "cap" / "evals.csv"))
+
+
+def test_evaluate_is_greedy_seeded_apart_and_draws_no_training_random_numbers():
+    args = sac_adg.Args(eval_episodes=3, eval_max_steps=30)
+    env = sac_adg.make_env(args)
+    torch.manual_seed(0)
+    actor = Actor(env.observation_space.shape[0], env.action_space.shape[0], [16], env.action_space.low,
+                  env.action_space.high)
+    torch_state, np_state = torch.get_rng_state(), np.random.get_state()[1].copy()
+    first = sac_adg.evaluate(actor, args)
+    assert torch.equal(torch.get_rng_state(), torch_state) and np.array_equal(np.random.get_state()[1], np_state)
+    assert sac_adg.evaluate(actor, args) == first and len(first) == 3 and len({tuple(r[1:]) for r in first}) > 1
+    env.close()
+    env = sac_adg.make_env(sac_adg.Args(max_episode_steps=30))
+    obs, _ = env.reset(seed=args.seed + sac_adg.EVAL_SEED + 2)  # episode 2 by hand: the tanh of the mean action
+    ret, length, done = 0.0, 0, False
+    while not done:
+        with torch.no_grad():
+            mean, _ = actor.dist(torch.as_tensor(obs)[None])
+        obs, reward, terminated, truncated, _ = env.step((torch.tanh(mean) * actor.scale + actor.bias)[0].numpy())
+        ret, length, done = ret + reward, length + 1, terminated or truncated
+    assert first[2][:2] == [2, f"{ret:.6g}"] and first[2][-2:] == [length, truncated and not terminated]
+
+
+def test_ctrl_c_in_an_evaluation_then_resume_keeps_evals_exact(tmp_path, monkeypatch, capsys):
+    """Ctrl-C while the evaluation at step 150 runs: the run stops after that step with the evaluation
+    in its checkpoint; rows a kill would leave after it are appended to every log; the resume cuts
+    them off and evals.csv equals the unbroken run's."""
+    kw = dict(total_steps=300, eval_every=50, eval_episodes=2)
+    tiny_sac(tmp_path / "full", **kw)
+    real_evaluate = sac_adg.evaluate
+
+    def evaluate(actor, args):
+        if evaluate.calls == 2:  # the third evaluation
+            os.kill(os.getpid(), signal.SIGINT)
+        evaluate.calls += 1
+        return real_evaluate(actor, args)
+
+    evaluate.calls = 0
+    monkeypatch.setattr(sac_adg, "evaluate", evaluate)
+    with pytest.raises(SystemExit) as e:
+        tiny_sac(tmp_path / "part", **kw)
+    monkeypatch.undo()
+    assert e.value.code == 130 and "interrupted: checkpoint at step 150 " in capsys.readouterr().err
+    part = tmp_path / "part"
+    assert [r["global_step"] for r in rows(part / "evals.csv")] == ["50", "50", "100", "100", "150", "150"]
+    for name, line in (("evals", "99999,0,9,1,1,9,9,True,9\n"), ("episodes", "99999,9,9,1,1,9\n"),
+                       ("updates", "99999,99" + ",0" * 14 + "\n")):
+        with open(part / f"{name}.csv", "a") as f:
+            f.write(line * 500)
+    assert sac_adg.main(["--resume", "--run-dir", str(part), "--no-progress"])["total_steps"] == 300
+    assert_same_run(part, tmp_path / "full")
+    assert without_sps(part / "evals.csv") == without_sps(tmp_path / "full" / "evals.csv")
 
 
 def test_resume_without_total_steps_keeps_the_runs_budget(tmp_path):
