@@ -6,17 +6,25 @@
     python figures/grid.py tetris --print-commands > cmds.txt   # one line per run, from the repo root:
     parallel -j 8 < cmds.txt                                   # GNU parallel, or a job array's lines
 
-Runs go to `runs/grid/<task>/<env>__<mode>__s<seed>/`. A run with `final.json` is finished and
-skipped; a run with a checkpoint is resumed (`--resume`), so stopping and restarting the grid loses
-at most the few minutes since each run's last checkpoint. Each run uses one torch thread; `--jobs`
-runs at a time (default: the core count). After every run, and when the grid stops, the small logs
-(`episodes.csv.gz`, `updates.csv.gz`, `args.json`, `final.json`) are copied to `figures/data/<task>/`,
-where `make_figures.py` reads them; checkpoints stay under `runs/`.
+Runs go to `runs/grid/<task>/<env>__<mode>__s<seed>/`. Before anything runs, every existing run
+folder is checked against the grid: its args.json must hold the grid's arguments for that run (and
+this version of the agent's), else the grid stops with one line saying which and why. A run counts
+as finished when it has `final.json` and ran to the grid's budget; a run with a checkpoint and a
+smaller budget is resumed to the grid's (`--resume --total-steps`), so stopping and restarting the
+grid loses at most the few minutes since each run's last checkpoint, and a larger budget extends a
+grid. A run with a larger budget than the grid's is refused. Each run uses one torch thread;
+`--jobs` runs at a time (default: the core count).
+
+Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only through `--collect`
+(`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`; checkpoints stay under
+`runs/`). `--collect` refuses to replace a committed run made with other arguments or another budget
+unless `--force` is given.
 """
 
 import argparse
 import contextlib
 import gzip
+import json
 import os
 import shlex
 import shutil
@@ -43,8 +51,14 @@ GRIDS = {
     "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000, gammas=["adaptive"],
                           variants={f"c{c}": ["--c", c] for c in ("0.001", "0.003", "0.01", "0.03")}),
 }
-SMALL_FILES = ("args.json", "final.json")
+SMALL_FILES = ("args.json", "final.json", "evals.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
+# what may differ between a run's args.json and the grid's plan without making it another run
+FREE = ("total_steps", "run_dir", "runs_root", "resume", "progress", "torch_threads", "checkpoint_minutes", "device")
+
+
+class GridError(Exception):
+    """A run folder or committed log that the grid must not touch: main() prints one line, exits 2."""
 
 
 def mode_name(gamma):
@@ -84,8 +98,52 @@ def steps_done(run_dir):
         return 0
 
 
-def collect(run_dir, task):
-    target = ROOT / "figures" / "data" / task / run_dir.name
+def planned_args(cmd):
+    """The agent's own Args for a planned command line (its defaults filled in), as a dict."""
+    sys.path.insert(0, str(ROOT))
+    agent = __import__(Path(cmd[1]).stem)
+    return vars(agent.parse_args(cmd[2:]))
+
+
+def differences(run_args, planned):
+    """Names of the arguments on which a run's args.json and the plan differ ('version' if the
+    agent's arguments themselves changed since the run)."""
+    if set(run_args) != set(planned):
+        return ["version"]
+    return [k for k in planned if k not in FREE and run_args[k] != planned[k]]
+
+
+def run_state(run_dir, cmd):
+    """'new', 'resume' or 'finished' for a planned run; GridError if the folder holds another run."""
+    if not (run_dir / "args.json").exists() or not (run_dir / "checkpoint.pt").exists():
+        return "new"  # cut off before its first checkpoint (or never started): start over
+    run_args, planned = json.loads((run_dir / "args.json").read_text()), planned_args(cmd)
+    changed = differences(run_args, planned)
+    if changed:
+        what = "another version of the agent" if changed == ["version"] else f"other {', '.join(changed)}"
+        raise GridError(f"{rel(run_dir)} holds a run with {what} than this grid's: move it away, or run the "
+                        f"grid it belongs to")
+    if run_args["total_steps"] > planned["total_steps"]:
+        raise GridError(f"{rel(run_dir)} ran to {run_args['total_steps']:,} steps, more than this grid's "
+                        f"{planned['total_steps']:,}: pass --total-steps {run_args['total_steps']} or move it away")
+    finished = (run_dir / "final.json").exists() and run_args["total_steps"] == planned["total_steps"]
+    return "finished" if finished else "resume"
+
+
+def check_collect(run_dir, target, force):
+    """GridError if collecting run_dir into target would replace a committed run made with other
+    arguments or another budget (unless force)."""
+    if force or not (target / "args.json").exists() or not (run_dir / "args.json").exists():
+        return
+    committed, ours = (json.loads((d / "args.json").read_text()) for d in (target, run_dir))
+    changed = differences(committed, ours) + (["total_steps"] if committed.get("total_steps") != ours["total_steps"]
+                                              else [])
+    if changed:
+        raise GridError(f"{rel(target)} holds a committed run with other {', '.join(changed)} than "
+                        f"{rel(run_dir)}: pass --force to replace it")
+
+
+def collect(run_dir, target):
     target.mkdir(parents=True, exist_ok=True)
     for name in SMALL_FILES:
         if (run_dir / name).exists():
@@ -96,7 +154,7 @@ def collect(run_dir, task):
                 shutil.copyfileobj(src, dst)
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.",
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("task", choices=sorted(GRIDS))
@@ -107,37 +165,52 @@ def main():
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
                         help="copy the logs of every run so far (finished or not) to figures/data/TASK, run nothing")
-    args = parser.parse_args()
+    parser.add_argument("--force", action="store_true", help="--collect: replace committed runs made otherwise")
+    parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data", help="--collect: where to")
+    args = parser.parse_args(argv)
+    try:
+        run_grid(args, parser)
+    except GridError as e:
+        print(f"grid.py: error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root)
-    if args.print_commands:
+    if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
+        states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}
         with contextlib.suppress(BrokenPipeError):  # piped into head, say
             for run_dir, cmd in runs:
-                resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
-                print(shlex.join(cmd + resume))
+                if states[run_dir] != "finished":
+                    print(shlex.join(cmd + (["--resume"] if states[run_dir] == "resume" else [])))
         return
     if args.collect:
-        for run_dir, _ in runs:
-            if run_dir.exists():
-                collect(run_dir, args.task)
+        present = [run_dir for run_dir, _ in runs if run_dir.exists()]
+        for run_dir in present:  # every check before any copy: all or nothing
+            check_collect(run_dir, args.data_root / args.task / run_dir.name, args.force)
+        for run_dir in present:
+            collect(run_dir, args.data_root / args.task / run_dir.name)
+        print(f"{args.task}: collected {len(present)} runs into {rel(args.data_root / args.task)}")
         return
     budget = args.total_steps or GRIDS[args.task]["total_steps"]
-    todo = [(d, c) for d, c in runs if not (d / "final.json").exists()]
+    states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs
+    todo = [(d, c) for d, c in runs if states[d] != "finished"]
     print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
           f"{budget:,} steps each, {args.jobs} at a time")
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed = {}, []
     def progress():
-        return sum(budget if (d / "final.json").exists() else steps_done(d) for d, _ in runs)
+        return sum(budget if states[d] == "finished" else min(budget, steps_done(d)) for d, _ in runs)
 
     bar = tqdm(total=budget * len(runs), initial=progress(), unit="step", unit_scale=True, smoothing=0.05)
     try:
         while todo or running:
             while todo and len(running) < args.jobs:
                 run_dir, cmd = todo.pop(0)
-                resume = ["--resume"] if (run_dir / "checkpoint.pt").exists() else []
+                resume = ["--resume"] if states[run_dir] == "resume" else []  # the command's --total-steps extends it
                 if not resume and run_dir.exists():  # cut off before its first checkpoint: start over
                     shutil.rmtree(run_dir)
                 run_dir.mkdir(parents=True, exist_ok=True)
@@ -149,7 +222,7 @@ def main():
                 if proc.poll() is not None:
                     log.close()
                     del running[run_dir]
-                    collect(run_dir, args.task)
+                    states[run_dir] = "finished" if proc.returncode == 0 else "failed"
                     if proc.returncode != 0:
                         failed.append(run_dir)
             bar.update(progress() - bar.n)
@@ -161,10 +234,10 @@ def main():
         for run_dir, (proc, log) in running.items():
             proc.wait()
             log.close()
-            collect(run_dir, args.task)
     bar.close()
     for run_dir in failed:
         print(f"failed: {run_dir} (see its stdout.log)")
+    print(f"when the runs are done: python figures/grid.py {args.task} --collect (copies the logs into figures/data/)")
     sys.exit(1 if failed else 0)
 
 

@@ -1,0 +1,73 @@
+"""Tests of figures/grid.py: what counts as a finished run, and what --collect may replace."""
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
+import grid  # noqa: E402
+import ppo_adg  # noqa: E402
+
+TINY = ["--num-envs", "16", "--num-steps", "32", "--num-minibatches", "4", "--hidden", "8,8", "--eval-episodes", "2"]
+
+
+def planned(tmp_path, budget, task="tetris_adaptive"):
+    """The grid's one (run folder, command) of task at seed 1, with TINY settings appended."""
+    (run_dir, cmd), = grid.plan(task, [1], budget, tmp_path / "runs")
+    return run_dir, cmd + TINY
+
+
+def run(cmd, run_dir, **overrides):
+    args = ppo_adg.parse_args(cmd[2:])
+    ppo_adg.train(ppo_adg.Args(**{**vars(args), "run_dir": str(run_dir), **overrides}))
+
+
+def test_a_run_counts_as_finished_only_at_the_grids_budget(tmp_path, restore_torch_settings):
+    run_dir, cmd = planned(tmp_path, 1024)
+    assert grid.run_state(run_dir, cmd) == "new"
+    run(cmd, run_dir)
+    assert grid.run_state(run_dir, cmd) == "finished"
+    bigger_dir, bigger = planned(tmp_path, 2048)  # the same folder, a grid with twice the budget
+    assert bigger_dir == run_dir and grid.run_state(run_dir, bigger) == "resume"  # extended, not skipped
+    _, smaller = planned(tmp_path, 512)
+    with pytest.raises(grid.GridError, match="ran to 1,024 steps, more than this grid's 512"):
+        grid.run_state(run_dir, smaller)
+    saved = json.loads((run_dir / "args.json").read_text())
+    (run_dir / "args.json").write_text(json.dumps({**saved, "c": 0.3}))
+    with pytest.raises(grid.GridError, match="other c than"):
+        grid.run_state(run_dir, cmd)
+    (run_dir / "args.json").write_text(json.dumps({k: v for k, v in saved.items() if k != "net"}))
+    with pytest.raises(grid.GridError, match="another version of the agent"):
+        grid.run_state(run_dir, cmd)
+    (run_dir / "checkpoint.pt").unlink()  # cut off before its first checkpoint: started over
+    assert grid.run_state(run_dir, cmd) == "new"
+
+
+def test_logs_reach_the_data_folder_only_through_collect(tmp_path, capsys):
+    runs, data = tmp_path / "runs", tmp_path / "data"
+    base = ["tetris_adaptive", "--seeds", "1", "--jobs", "1", "--runs-root", str(runs), "--data-root", str(data)]
+    with pytest.raises(SystemExit) as e:
+        grid.main([*base, "--total-steps", "8192"])
+    assert e.value.code == 0 and not data.exists()
+    (run_dir, _), = grid.plan("tetris_adaptive", [1], 8192, runs)
+    assert json.loads((run_dir / "final.json").read_text())["total_steps"] == 8192
+    with pytest.raises(SystemExit) as e:  # the same grid again: finished, nothing to run
+        grid.main([*base, "--total-steps", "8192"])
+    assert e.value.code == 0 and "1 finished, 0 to go" in capsys.readouterr().out
+    grid.main([*base, "--collect", "--total-steps", "8192"])
+    target = data / "tetris_adaptive" / run_dir.name
+    assert sorted(p.name for p in target.iterdir()) == ["args.json", "episodes.csv.gz", "evals.csv", "final.json",
+                                                        "updates.csv.gz"]
+    before = {p.name: p.read_bytes() for p in target.iterdir()}
+    # the committed run says 8192 steps; a run folder made with another budget must not replace it
+    saved = json.loads((run_dir / "args.json").read_text())
+    (run_dir / "args.json").write_text(json.dumps({**saved, "total_steps": 16384}))
+    with pytest.raises(SystemExit) as e:
+        grid.main([*base, "--collect"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert e.value.code == 2 and len(err) == 1 and "total_steps" in err[0] and "--force" in err[0]
+    assert {p.name: p.read_bytes() for p in target.iterdir()} == before
+    grid.main([*base, "--collect", "--force"])
+    assert json.loads((target / "args.json").read_text())["total_steps"] == 16384
