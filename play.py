@@ -27,8 +27,8 @@ def play_ppo(checkpoint, seed, delay=0.05):
     env = gym.make(env_id)
     if "ansi" in env.metadata.get("render_modes", []):
         env = gym.make(env_id, render_mode="ansi")
-    hidden = [int(h) for h in checkpoint["args"]["hidden"].split(",")]
-    actor = ppo_adg.mlp(int(np.prod(env.observation_space.shape)), hidden, env.action_space.n, 0.01)
+    saved = ppo_adg.Args(**{**vars(ppo_adg.Args()), "net": "mlp", **checkpoint["args"]})  # runs before --net: MLPs
+    actor = ppo_adg.make_net(saved, env.observation_space.shape, env.action_space.n)
     actor.load_state_dict(checkpoint["actor"])
     (obs, _), total, lines, steps, done = env.reset(seed=seed), 0.0, 0, 0, False
     while not done:
@@ -96,7 +96,7 @@ def play(path, seed=10_000, episodes=3):
     if not os.path.isfile(path):
         raise ValueError(f"no checkpoint at {path}")
     try:
-        checkpoint = torch.load(path, weights_only=False)  # our own pickle: load trusted files only
+        checkpoint = torch.load(path, "cpu", weights_only=False)  # our own pickle: load trusted files only
     except Exception as e:  # noqa: BLE001 (any unreadable file is the same one-line error)
         raise ValueError(f"cannot read {path}: {e}") from None
     agent = checkpoint.get("agent") if isinstance(checkpoint, dict) else None

@@ -12,7 +12,8 @@ names do not matter) and writes:
 - fig09/13/15_*_gamma.png: gamma against training steps, every seed thin and the mean bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
 - tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
-  the coin-flip table, the meeting point against c, and the choice of SAC's delta.
+  the coin-flip table, the meeting point against c, and the choice of SAC's delta;
+- tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py).
 A task with no runs is skipped with a note.
 """
 
@@ -29,6 +30,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import tetris_search  # noqa: E402  (this folder: the Tetris learner search's table and figure)
 
 HERE = Path(__file__).resolve().parent
 LAST_FRACTION = 0.1  # "average" rows of Tables 2 and 4 cover each run's last 10% of episodes
@@ -507,6 +509,7 @@ def main(argv=None):
     tables.append(delta_table(args.data / "sac_delta"))
     (args.out / "tables.md").write_text("\n".join(tables))
     print(f"wrote figures and tables.md under {args.out}")
+    tetris_search.main(["--data", str(args.data / "tetris_search"), "--out", str(args.out)])
 
 
 if __name__ == "__main__":

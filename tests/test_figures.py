@@ -162,3 +162,28 @@ def test_binomial_p_value_by_hand():
     assert mf.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
     assert mf.binomial_p_two_sided(8, 10) == pytest.approx(2 * (1 + 10 + 45) / 1024)
     assert mf.binomial_p_two_sided(2, 10) == mf.binomial_p_two_sided(8, 10)
+
+
+def test_compact_runs_and_the_tetris_search_table(tmp_path, restore_torch_settings):
+    """Two tiny real Tetris runs (the old MLP and the column net), compacted by figures/compact.py:
+    train.csv's blocks hold every game once, and tetris_search.py makes its table and figure."""
+    import compact
+    import tetris_search
+    for name, net, hidden in (("mlp", "mlp", "16"), ("columns", "columns", "8,8")):
+        ppo_adg.train(ppo_adg.Args(gamma="0.9", num_envs=16, num_steps=32, net=net, hidden=hidden, total_steps=2048,
+                                   eval_every=1024, eval_episodes=3, run_dir=str(tmp_path / "runs" / name),
+                                   progress=False))
+        assert compact.compact_run(tmp_path / "runs" / name, tmp_path / "data" / f"{name}__s1", every=3) == 2
+    rows, args = compact.read_train(tmp_path / "data" / "columns__s1")
+    episodes = list(csv.DictReader(open(tmp_path / "runs" / "columns" / "episodes.csv")))
+    assert args["net"] == "columns" and [r["update"] for r in rows] == [3.0, 4.0]
+    assert sum(r["games"] for r in rows) == len(episodes)
+    assert max(r["lines_max"] for r in rows) == max(float(e["lines"]) for e in episodes)
+    assert sorted(p.name for p in (tmp_path / "data" / "mlp__s1").iterdir()) == ["args.json", "evals.csv",
+                                                                                "final.json", "train.csv"]
+    with pytest.raises(SystemExit, match="final.json"):
+        compact.compact_run(tmp_path / "nothing", tmp_path / "data" / "x")
+    tetris_search.main(["--data", str(tmp_path / "data"), "--out", str(tmp_path)])
+    table = (tmp_path / "tetris_search.md").read_text()
+    assert "| mlp: " in table and "| columns: " in table and "1.00x" in table  # the baseline costs 1x
+    assert (tmp_path / "fig_tetris_search.png").stat().st_size > 1000

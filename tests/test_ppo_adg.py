@@ -54,8 +54,8 @@ def read_csv(path):
         return list(csv.DictReader(f))
 
 
-def without_sps(rows):  # sps is wall-clock speed, the only column allowed to differ
-    return [{k: v for k, v in row.items() if k != "sps"} for row in rows]
+def without_sps(rows):  # timings (sps, train_cpu_s) are the only columns allowed to differ
+    return [{k: v for k, v in row.items() if k not in ("sps", "train_cpu_s")} for row in rows]
 
 
 def assert_same_logs(dir_a, dir_b):
@@ -296,7 +296,7 @@ def test_a_constant_critic_moves_only_its_own_advantage(constant, tmp_path, monk
 def test_parse_args_only_parses_and_check_args_checks():
     args = ppo_adg.parse_args(["--lr", "-1", "--hidden", "64,32", "--c", "0.05", "--no-progress"])
     assert isinstance(args, ppo_adg.Args) and args.lr == -1.0 and args.hidden == "64,32" and args.c == 0.05
-    assert args.progress is False and args.total_steps == 3_000_000 and args.resume is False
+    assert args.progress is False and args.total_steps == 2_000_000 and args.resume is False
     assert issubclass(ppo_adg.UserError, ValueError)
     with pytest.raises(ppo_adg.UserError, match="--lr"):
         ppo_adg.check_args(args)
@@ -342,6 +342,11 @@ def test_bad_gamma_is_one_line(bad, capsys, tmp_path):
     (["--total-steps", "-1"], ["--total-steps", "-1"]),
     (["--num-minibatches", "3"], ["--num-minibatches"]),
     (["--resume"], ["--resume", "no checkpoint"]),
+    (["--net", "cnn"], ["--net", "cnn"]),
+    (["--net", "columns"], ["--net columns", "Tetris"]),  # CartPole has no board
+    (["--eval-every", "-1"], ["--eval-every"]),
+    (["--eval-episodes", "0"], ["--eval-episodes", "0"]),
+    (["--eval-max-steps", "-3"], ["--eval-max-steps", "-3"]),
 ])
 def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
     run = tmp_path / "run"
@@ -567,7 +572,7 @@ def interrupt_and_resume(root, script, base_args, budget, make_run_folder, garba
         if info["checkpoint"]:
             info["ckpt"] = torch.load(run_dir / "checkpoint.pt", weights_only=False)
             info["rows"] = read_csv(run_dir / "updates.csv")
-            info["sizes"] = {n: (run_dir / f"{n}.csv").stat().st_size for n in ("episodes", "updates")}
+            info["sizes"] = {n: (run_dir / f"{n}.csv").stat().st_size for n in ("episodes", "updates", "evals")}
             # rows a kill would leave after the checkpoint, longer than what the resume writes: only
             # cutting each log back to its size at the checkpoint (not overwriting it) removes them
             with open(run_dir / "updates.csv", "a") as f:
@@ -628,8 +633,9 @@ def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrup
 # ---- Tetris -----------------------------------------------------------------------------------
 def test_tetris_smoke_resume_and_play(tmp_path):
     full, part = tmp_path / "full", tmp_path / "part"
-    run_many([*TETRIS, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full)],
-             [*TETRIS, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part)])
+    evals = ["--eval-every", "1024", "--eval-episodes", "4", "--net", "columns", "--hidden", "8,8"]
+    run_many([*TETRIS, *evals, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full)],
+             [*TETRIS, *evals, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part)])
     episodes = read_csv(full / "episodes.csv")
     assert episodes and list(episodes[0]) == ppo_adg.EPISODE_COLUMNS
     for r in episodes:  # every game ends in a game over (-1), each line is worth at least 1
@@ -640,11 +646,46 @@ def test_tetris_smoke_resume_and_play(tmp_path):
     # a finished short run extended with --resume equals one long run (the vector env is pickled)
     run_cli("--resume", "--run-dir", str(part), "--total-steps", "4096")
     assert_same_logs(full, part)
+    assert without_sps(read_csv(full / "evals.csv")) == without_sps(read_csv(part / "evals.csv"))
+    assert len(read_csv(full / "evals.csv")) == 16
     assert json.loads((part / "final.json").read_text())["total_steps"] == 4096
     proc = subprocess.run([sys.executable, str(ROOT / "play.py"), str(full / "checkpoint.pt")], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "|" in proc.stdout and "lines" in proc.stdout and "return" in proc.stdout
+
+
+# ---- greedy evaluation --------------------------------------------------------------------------
+def test_evals_leave_training_unchanged_and_log_each_game(tmp_path):
+    base = [*TETRIS, "--gamma", "adaptive", "--total-steps", "2048"]
+    run_many([*base, "--eval-every", "0", "--run-dir", str(tmp_path / "none")],
+             [*base, "--eval-every", "1000", "--eval-episodes", "3", "--run-dir", str(tmp_path / "evals")],
+             [*base, "--eval-every", "1024", "--eval-episodes", "4", "--eval-max-steps", "5", "--net", "columns",
+              "--run-dir", str(tmp_path / "capped")])
+    assert_same_logs(tmp_path / "none", tmp_path / "evals")
+    assert read_csv(tmp_path / "none" / "evals.csv") == []
+    rows = read_csv(tmp_path / "evals" / "evals.csv")
+    assert list(rows[0]) == ppo_adg.EVAL_COLUMNS
+    # every 1000 steps: after the updates that cross 1000 and 2000 (512 steps each), and at the end
+    assert [(int(r["global_step"]), int(r["episode"])) for r in rows] == [(s, k) for s in (1024, 2048) for k in range(3)]
+    for r in rows:  # a greedy game ends in a game over (-1) here, and each line is worth at least 1
+        assert r["capped"] == "False" and int(r["length"]) > 0 and float(r["train_cpu_s"]) > 0
+        assert (float(r["episode_return"]) == -1.0) if r["lines"] == "0" else float(r["episode_return"]) >= 0
+    capped = read_csv(tmp_path / "capped" / "evals.csv")
+    assert len(capped) == 8 and all(r["capped"] == "True" and r["length"] == "5" for r in capped)
+
+
+def test_greedy_evaluation_plays_the_most_probable_action(monkeypatch):
+    """evaluate() on CartPole with an actor that always prefers action 1: every episode is the same
+    short fall to one side, and a cap shorter than the env's limit cuts nothing that ended earlier."""
+    actor = torch.nn.Linear(4, 2)
+    with torch.no_grad():
+        actor.weight.zero_(), actor.bias.copy_(torch.tensor([0.0, 1.0]))
+    rows = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=3, eval_max_steps=100))
+    assert len(rows) == 3 and all(not capped and 5 <= length < 30 for _, _, length, capped in rows)
+    assert all(ret == length for ret, _, length, _ in rows)  # CartPole pays 1 a step
+    short = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=2, eval_max_steps=3))
+    assert short == [(3.0, 0, 3, True)] * 2
 
 
 # ---- slow learning checks ---------------------------------------------------------------------
@@ -656,6 +697,19 @@ def test_ppo_solves_cartpole(tmp_path):
     returns = np.array([float(r["episode_return"]) for r in read_csv(run / "episodes.csv")])
     rolling = np.convolve(returns, np.ones(100) / 100, mode="valid")
     assert rolling.max() >= 475  # solved: mean return over 100 consecutive episodes
+
+
+@pytest.mark.slow
+def test_tetris_default_learner_clears_half_the_goal(tmp_path):
+    """The default learner (column net, 64 envs, 16 minibatches) at gamma = 0.9: greedy lines per game
+    at 3M placements (about 10 core-minutes) reach half the issue's goal of 26, the paper's lowest
+    average. The search's seeds 1 and 2 gave 43.8 and 27.7 there."""
+    run = tmp_path / "level"
+    run_cli("--gamma", "0.9", "--total-steps", "3000000", "--eval-every", "1000000", "--run-dir", str(run),
+            timeout=7200)
+    evals = read_csv(run / "evals.csv")
+    last = [int(r["lines"]) for r in evals if r["global_step"] == evals[-1]["global_step"]]
+    assert len(last) == 50 and np.mean(last) >= 13, np.mean(last)
 
 
 @pytest.mark.slow

@@ -1,0 +1,85 @@
+"""Compact logs of long runs: what `figures/data/` keeps of a run folder, and how it is read back.
+
+A 20M-placement Tetris run logs about 250k games (episodes.csv, several MB); a figure needs their
+average over stretches of the run. `compact_run` writes, beside the run's args.json, final.json and
+evals.csv (all kept whole), one `train.csv`: a row per block of `every` updates with the block's last
+update row (global_step, update, gamma1, ... as updates.csv) and its training episodes' count, mean
+and max of each measure (`games`, `lines_mean`, `lines_max`, ...). `read_train` reads it back.
+
+    python figures/compact.py runs/search/col64_s1 figures/data/tetris_search/col64__s1 --every 10
+"""
+
+import argparse
+import csv
+import json
+import shutil
+import sys
+from pathlib import Path
+
+KEEP = ("args.json", "final.json", "evals.csv")
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def block_rows(updates, episodes, every):
+    """One dict per block of `every` updates: its last update row, then 'games' (episodes that ended
+    in the block) and '<measure>_mean', '<measure>_max' for each episode column but global_step."""
+    measures = [c for c in (episodes[0] if episodes else {}) if c != "global_step"]
+    rows, e = [], 0
+    for end in range(every - 1, len(updates) + every - 1, every):
+        last = updates[min(end, len(updates) - 1)]
+        step = int(last["global_step"])
+        block = []
+        while e < len(episodes) and int(episodes[e]["global_step"]) <= step:
+            block.append(episodes[e])
+            e += 1
+        row = dict(last, games=len(block))
+        for m in measures:
+            values = [float(x[m]) for x in block if x[m] != ""]
+            row[f"{m}_mean"] = round(sum(values) / len(values), 4) if values else ""
+            row[f"{m}_max"] = max(values) if values else ""
+        rows.append(row)
+    return rows
+
+
+def compact_run(src, dst, every=10):
+    """Write src's compact form into dst (made if missing); returns the number of train.csv rows."""
+    src, dst = Path(src), Path(dst)
+    if not (src / "final.json").exists():
+        raise SystemExit(f"compact.py: error: {src} has no final.json (unfinished runs are not compacted)")
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in KEEP:
+        if (src / name).exists():
+            shutil.copyfile(src / name, dst / name)
+    rows = block_rows(read_csv(src / "updates.csv"), read_csv(src / "episodes.csv"), every)
+    with open(dst / "train.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return len(rows)
+
+
+def read_train(run_dir):
+    """train.csv's rows with numbers as floats ('' as None), and the run's args.json."""
+    run_dir = Path(run_dir)
+    rows = [{k: (float(v) if v not in ("", "True", "False") else (None if v == "" else v == "True"))
+             for k, v in r.items()} for r in read_csv(run_dir / "train.csv")]
+    return rows, json.loads((run_dir / "args.json").read_text())
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("src", help="a finished run folder")
+    parser.add_argument("dst", help="its compact copy (made if missing)")
+    parser.add_argument("--every", type=int, default=10, help="updates per train.csv row")
+    args = parser.parse_args(argv)
+    if args.every < 1:
+        parser.error("--every must be >= 1")
+    print(f"{args.dst}: {compact_run(args.src, args.dst, args.every)} rows", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
