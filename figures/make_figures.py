@@ -144,13 +144,14 @@ def load_task(folder):
     """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}, {setting: critic
     targets of its ppo_adg.py runs, from args.json: none there before issue 11, i.e. 'mc'}) for every
     run folder under `folder`."""
-    runs, unfinished, critics = {}, {}, {}
+    runs, unfinished, critics, made_with = {}, {}, {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
         logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
                 for name in ("episodes.csv", "updates.csv")]
         if (run / "args.json").exists() and all(logs):
             run_args = json.loads((run / "args.json").read_text())
             setting, seed = run_setting(run_args)
+            check_same_runs(folder.name, setting, made_with.setdefault(setting, run_args), run_args)
             if "num_minibatches" in run_args:  # a ppo_adg.py run
                 critics.setdefault(setting, set()).add(run_args.get("critic_target", "mc"))
             episodes, updates = read_csv(logs[0]), read_csv(logs[1])
@@ -158,6 +159,21 @@ def load_task(folder):
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
                 unfinished[setting] = unfinished.get(setting, 0) + (not (run / "final.json").exists())
     return runs, unfinished, critics
+
+
+RUN_ONLY = ("seed", "run_dir", "runs_root", "resume", "progress", "torch_threads", "checkpoint_minutes", "device")
+
+
+def check_same_runs(task, setting, first, other):
+    """Stop with one line if two seeds of one setting ran with other arguments (a budget, a flag) or
+    another version of the agent (other argument names): their curves would not be one setting's."""
+    if set(first) != set(other):
+        raise SystemExit(f"make_figures.py: error: {task}, {label(setting)}: seeds {first['seed']} and "
+                         f"{other['seed']} ran with different versions of the agent; rerun or move one away")
+    changed = [k for k in first if k not in RUN_ONLY and first[k] != other[k]]
+    if changed:
+        raise SystemExit(f"make_figures.py: error: {task}, {label(setting)}: seeds {first['seed']} and "
+                         f"{other['seed']} ran with different {', '.join(changed)}; rerun or move one away")
 
 
 def run_setting(args):

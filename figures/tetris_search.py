@@ -26,9 +26,11 @@ BASELINE = "mlp"  # ppo_adg.py's defaults before this search: its cost per place
 DEFAULT = "columns"  # the candidate that became ppo_adg.py's default
 CANDIDATES = {  # name: what differs from ppo_adg.py's defaults before the search (gamma = 0.9 unless named)
     "mlp": "MLP 128-128 (tanh), 16 envs x 128 steps, 4 minibatches, lr 1e-3 (the old default)",
-    "columns": "per-column Conv1d 64-64 (ReLU), rotation x slot head; 64 envs x 128 steps, 16 minibatches, lr 1e-3",
+    "columns": "ColumnNet 64-64 (Conv1d across columns, rotation x slot head), 64 envs x 128 steps, "
+               "16 minibatches, lr 1e-3 (today's default)",
     "columns_lr3e-4": "as columns, lr 3e-4",
-    "columns_g0.99": "as columns, gamma = 0.99",
+    "columns_g0.99": "as columns, gamma = 0.99 (the check at 0.99)",
+    "default_adaptive": "as columns, gamma adaptive (the main job's settings and seed, run on to 2.4M)",
 }
 MARKS = (15, 60)  # core-minutes at which the table reads each run
 
@@ -72,7 +74,8 @@ def table(runs):
     base = np.mean([cost_per_placement(r) for r in runs.get(BASELINE, {}).values()]) if BASELINE in runs else None
     lines = ["# The Tetris learner search (greedy lines per game)", "",
              "Every run: ppo_adg.py on Tetris-v0, one torch thread, Eq. 17 critics, Eq. 18 advantages (lambda = 1);",
-             "greedy evaluation every 1M placements on 50 boards seeded apart from training. Core-minutes: the",
+             "greedy evaluation of 50 games every --eval-every placements (1M; 0.5M for default_adaptive) on boards",
+             "seeded apart from training. Core-minutes: the",
              "run's own CPU time spent training. Cells: mean over seeds (each seed), at the last evaluation within",
              "that many core-minutes; '-' where the run stopped earlier. Cost: CPU seconds per placement against",
              f"the old default's ({BASELINE}), from the same logs.", "",

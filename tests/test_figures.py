@@ -187,3 +187,18 @@ def test_compact_runs_and_the_tetris_search_table(tmp_path, restore_torch_settin
     table = (tmp_path / "tetris_search.md").read_text()
     assert "| mlp: " in table and "| columns: " in table and "1.00x" in table  # the baseline costs 1x
     assert (tmp_path / "fig_tetris_search.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("change,words", [({"total_steps": 123}, ["different total_steps"]),
+                                          ({"brand_new_flag": 1}, ["different versions"])])
+def test_make_figures_refuses_a_setting_whose_seeds_ran_differently(tmp_path, capsys, change, words):
+    rng = np.random.default_rng(0)
+    for seed in (1, 2):
+        fake_run(tmp_path / "data", "tetris", "fixed0.9", seed, rng)
+    args_file = tmp_path / "data" / "tetris" / "Env-v0__fixed0.9__s2" / "args.json"
+    args_file.write_text(json.dumps({**json.loads(args_file.read_text()), **change}))
+    with pytest.raises(SystemExit) as e:
+        mf.main(["--data", str(tmp_path / "data"), "--out", str(tmp_path / "out")])
+    message = str(e.value)
+    assert message.startswith("make_figures.py: error: tetris, γ = 0.9: seeds 1 and 2") and "\n" not in message
+    assert all(w in message for w in words)
