@@ -193,15 +193,19 @@ def label(setting):
     return setting if not setting.startswith("fixed") else f"γ = {setting[5:]}"
 
 
-def color(setting):
-    """One colour per setting in every figure: adaptive red, increasing black, fixed γ by horizon."""
+FIXED_COLORS = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray"]
+
+
+def color(setting, settings=()):
+    """One colour per setting: adaptive red (orange with Eq. 17 critics beside T-step ones), increasing
+    black, and the fixed γ of `settings` (the task's) in distinct colours, in order of γ, so that
+    neighbouring γ never share a hue."""
     if setting.startswith("adaptive"):
         return "tab:orange" if setting == "adaptive_td" else "tab:red"
     if setting == "increasing":
         return "black"
-    # by horizon -log(1 - γ), which spaces 0.9, 0.98 and 0.99 apart, as they behave: 0.99 dark, 0.5 light
-    horizon, shortest, longest = -np.log(1 - float(setting[5:])), -np.log(1 - 0.5), -np.log(1 - 0.99)
-    return plt.cm.viridis(0.92 * (longest - horizon) / (longest - shortest))
+    fixed = sorted({s for s in settings if s.startswith("fixed")} | {setting}, key=lambda s: float(s[5:]))
+    return FIXED_COLORS[fixed.index(setting) % len(FIXED_COLORS)]
 
 
 def seed_count(n):
@@ -222,34 +226,64 @@ def measure(task, episodes):
     return episodes["paths"]
 
 
-def curve_figure(task, runs, out):
-    fig, ax = plt.subplots(figsize=(6, 4))
+STEP_BINS = 40  # the step axis of Figures 8, 12, 14: each seed's episodes averaged in 40 equal bins of steps
+
+
+def binned_by_step(steps, values, edges):
+    """Mean of the episodes that ended in each bin [edges[i], edges[i + 1]) of env steps; a bin with
+    none carries the bin before it (NaN before the first episode)."""
+    which = np.searchsorted(edges, steps, side="right") - 1
+    means = np.full(len(edges) - 1, np.nan)
+    for b in range(len(edges) - 1):
+        inside = values[which == b]
+        means[b] = inside.mean() if len(inside) else (means[b - 1] if b else np.nan)
+    return means
+
+
+def curve_figure(task, runs, out, episode_axis=False):
+    """The task's measure against env steps (default): every seed binned on one step grid up to the
+    setting's longest run, mean over seeds with a 95% bootstrap band, no seed cut short. With
+    episode_axis, the paper's axis: each seed's curve against its own episode count, thin."""
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(runs, key=setting_order):
-        curves = [measure(task, ep) for ep, _ in runs[setting].values()]
-        length = min(len(c) for c in curves)
-        if length == 0:
+        c, name = color(setting, runs), f"{label(setting)} ({seed_count(len(runs[setting]))})"
+        if episode_axis:
+            for i, (ep, _) in enumerate(runs[setting].values()):
+                y = measure(task, ep)
+                window = max(1, len(y) // 50) if task != "arm_episodic" else 1
+                ax.plot(np.arange(1, len(y) + 1), trailing_mean(y, window), color=c, lw=0.8,
+                        label=name if i == 0 else None)
             continue
-        window = max(1, length // 50) if task != "arm_episodic" else 1  # light smoothing
-        stack = np.stack([trailing_mean(c[:length], window) for c in curves])
-        x = np.unique(np.linspace(0, length - 1, min(length, 400)).astype(int))
-        mean = stack[:, x].mean(axis=0)
-        ax.plot(x + 1, mean, color=color(setting), label=f"{label(setting)} ({seed_count(len(curves))})")
-        if len(curves) > 1:
-            low, high = bootstrap_ci(stack[:, x])
-            ax.fill_between(x + 1, low, high, color=color(setting), alpha=0.2, lw=0)
+        last = max(float(up["global_step"][-1]) for _, up in runs[setting].values())
+        edges = np.linspace(0, last, STEP_BINS + 1)
+        edges[-1] = np.nextafter(last, np.inf)  # the last episode falls in the last bin
+        stack = np.stack([binned_by_step(ep["global_step"], measure(task, ep), edges) for ep, _ in
+                          runs[setting].values()])
+        x = (edges[:-1] + edges[1:]) / 2
+        keep = ~np.isnan(stack).any(axis=0)
+        ax.plot(x[keep], stack[:, keep].mean(axis=0), color=c, label=name)
+        if len(stack) > 1 and keep.any():
+            low, high = bootstrap_ci(stack[:, keep])
+            ax.fill_between(x[keep], low, high, color=c, alpha=0.2, lw=0)
     fig_name, ylabel, _, _ = TASKS[task]
-    ax.set(xlabel="training episodes", ylabel=ylabel, title=figure_title(fig_name, task, "mean over seeds, 95% band"))
-    ax.legend(fontsize=7)
+    if episode_axis:
+        smoothing = "each seed; trailing mean over 2% of its episodes" if task != "arm_episodic" else "each seed"
+        ax.set(xlabel="training episodes", ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
+    else:
+        smoothing = f"mean over seeds, 95% band; each seed's episodes averaged in {STEP_BINS} bins of steps"
+        ax.set(xlabel="env steps", ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    fig.savefig(out / fig_name, dpi=120)
+    fig.savefig(out / (fig_name.replace(".png", "_episodes.png") if episode_axis else fig_name), dpi=120)
     plt.close(fig)
 
 
 def gamma_figure(task, runs, out):
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(8.5, 4))
     finals = {}
     for setting in sorted(runs, key=setting_order):
-        c = color(setting)
+        c = color(setting, runs)
         series = [(up["global_step"], up["gamma1"], up["gamma2"]) for _, up in runs[setting].values()]
         for step, g1, g2 in series:
             ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
@@ -264,8 +298,8 @@ def gamma_figure(task, runs, out):
         if setting.startswith("adaptive"):
             ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
                     ls="--", label=f"{label(setting)} γ2")
-    ax.set(xlabel="training steps", ylabel="γ", title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
-    ax.legend(fontsize=7)
+    ax.set(xlabel="env steps", ylabel="γ", title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out / TASKS[task][2], dpi=120)
     plt.close(fig)
@@ -494,6 +528,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description="Make the paper's figures and tables from committed run logs.")
     parser.add_argument("--data", type=Path, default=HERE / "data", help="folder with one sub-folder per task")
     parser.add_argument("--out", type=Path, default=HERE, help="where the PNGs and tables.md go")
+    parser.add_argument("--episode-axis", action="store_true",
+                        help="also draw Figures 8, 12, 14 against training episodes, as the paper (*_episodes.png)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     toy_figures(args.out)
@@ -513,6 +549,8 @@ def main(argv=None):
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
         curve_figure(task, runs, args.out)
+        if args.episode_axis:
+            curve_figure(task, runs, args.out, episode_axis=True)
         finals = gamma_figure(task, runs, args.out)
         tables.append(table(task, runs, finals, unfinished, critics))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
