@@ -50,6 +50,16 @@ GRIDS = {
     "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000, gammas=["adaptive"]),
     "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000, gammas=["adaptive"],
                           variants={f"c{c}": ["--c", c] for c in ("0.001", "0.003", "0.01", "0.03")}),
+    # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed gamma of
+    # the committed tables, with evaluations along the way), and the episodic arm with goals anywhere
+    "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
+                         gammas=["adaptive", "0.9", "0.5"]),
+    "pilot_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                               gammas=["adaptive", "0.7", "0.98"]),
+    "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000, gammas=["0.98", "0.7"],
+                                 variants={"wide": ["--env-kwargs", '{"max_goal_distance": null}']}),
+    "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=300_000,
+                                 gammas=["adaptive", "0.75", "0.99"]),
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games

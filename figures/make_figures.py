@@ -132,12 +132,14 @@ def trailing_mean(y, window):
 
 # ---- reading runs -------------------------------------------------------------------------------
 def read_csv(path):
-    """Columns of a CSV (or .csv.gz) as float arrays; empty cells are NaN."""
+    """Columns of a CSV (or .csv.gz) as float arrays; empty cells are NaN, True/False (evals.csv's
+    capped) 1/0."""
     with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as f:
         rows = list(csv.DictReader(f))
     if not rows:
         return {}
-    return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
+    value = {"": np.nan, None: np.nan, "True": 1.0, "False": 0.0}
+    return {k: np.array([value[r[k]] if r[k] in value else float(r[k]) for r in rows]) for k in rows[0]}
 
 
 def load_task(folder):
@@ -276,6 +278,47 @@ def curve_figure(task, runs, out, episode_axis=False):
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out / (fig_name.replace(".png", "_episodes.png") if episode_axis else fig_name), dpi=120)
+    plt.close(fig)
+
+
+EVAL_MEASURE = {"tetris": "lines", "arm_episodic": "goal_reached", "arm_continuing": "paths"}
+
+
+def load_evals(folder, task):
+    """{setting: {seed: (global steps, mean of the task's measure over each evaluation's episodes)}}
+    from the evals.csv of every run under `folder` that has one (the agents' greedy evaluations)."""
+    evals = {}
+    for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
+        if (run / "evals.csv").exists() and (run / "args.json").exists():
+            rows = read_csv(run / "evals.csv")
+            if rows:
+                steps = np.unique(rows["global_step"])
+                means = np.array([rows[EVAL_MEASURE[task]][rows["global_step"] == s].mean() for s in steps])
+                setting, seed = run_setting(json.loads((run / "args.json").read_text()))
+                evals.setdefault(setting, {})[seed] = (steps, means)
+    return evals
+
+
+def eval_figure(task, evals, out):
+    """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
+    seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget)."""
+    fig, ax = plt.subplots(figsize=(8.5, 4))
+    for setting in sorted(evals, key=setting_order):
+        c, seeds = color(setting, evals), list(evals[setting].values())
+        for steps, means in seeds:
+            ax.plot(steps, means, color=c, lw=0.6, alpha=0.5)
+        common = sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds]))
+        mean = [np.mean([m[list(s).index(x)] for s, m in seeds]) for x in common]
+        ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({seed_count(len(seeds))})")
+    name = TASKS[task][0].replace(".png", "_eval.png")
+    ylabel = {"tetris": "greedy lines per game", "arm_episodic": "success ratio (deterministic policy)",
+              "arm_continuing": "paths per episode (deterministic policy)"}[task]
+    ax.set(xlabel="env steps", ylabel=ylabel)
+    ax.set_title(f"{figure_title(TASKS[task][0], task, 'evaluation episodes')}: each seed thin, mean bold, "
+                 "no smoothing", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=120)
     plt.close(fig)
 
 
@@ -549,6 +592,9 @@ def main(argv=None):
             print(f"{task}: no runs under {args.data / task}, skipped")
             continue
         curve_figure(task, runs, args.out)
+        evals = load_evals(args.data / task, task)
+        if evals:
+            eval_figure(task, evals, args.out)
         if args.episode_axis:
             curve_figure(task, runs, args.out, episode_axis=True)
         finals = gamma_figure(task, runs, args.out)

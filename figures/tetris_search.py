@@ -64,6 +64,13 @@ def at_minutes(evals, minutes):
     return before[-1][2], before[-1][0]
 
 
+def training_lines(run, step, span=500_000):
+    """Mean lines per training game (sampled actions) over the `span` placements up to `step`."""
+    blocks = [r for r in run["train"] if step - span < float(r["global_step"]) <= step and r["lines_mean"]]
+    games = sum(float(r["games"]) for r in blocks)
+    return sum(float(r["games"]) * float(r["lines_mean"]) for r in blocks) / games if games else float("nan")
+
+
 def cost_per_placement(run):
     """Training CPU seconds per env step over the whole run."""
     step, cpu_min = run["evals"][-1][0], run["evals"][-1][1]
@@ -79,8 +86,10 @@ def table(runs):
              "run's own CPU time spent training. Cells: mean over seeds (each seed), at the last evaluation within",
              "that many core-minutes; '-' where the run stopped earlier. Cost: CPU seconds per placement against",
              f"the old default's ({BASELINE}), from the same logs.", "",
+             "Training: lines per game of the training games (sampled actions) over the 500k placements before",
+             "the same evaluation.", "",
              "| candidate | seeds | cost per placement | " + " | ".join(f"greedy lines at {m} core-min" for m in MARKS)
-             + " | best greedy (core-min) |", "|---|---|---|" + "---|" * (len(MARKS) + 1)]
+             + " | training lines at 60 core-min | best greedy (core-min) |", "|---|---|---|" + "---|" * (len(MARKS) + 2)]
     for name in [c for c in CANDIDATES if c in runs] + sorted(set(runs) - set(CANDIDATES)):
         seeds = runs[name]
         cost = np.mean([cost_per_placement(r) for r in seeds.values()])
@@ -89,6 +98,9 @@ def table(runs):
             got = [at_minutes(r["evals"], m) for r in seeds.values()]
             got = [g[0] for g in got if g]
             cells.append(f"{np.mean(got):.1f} ({', '.join(f'{g:.1f}' for g in got)})" if got else "-")
+        at_end = [(at_minutes(r["evals"], MARKS[-1]), r) for r in seeds.values()]
+        trained = [training_lines(r, got[1]) for got, r in at_end if got]
+        cells.append(f"{np.mean(trained):.1f} ({', '.join(f'{t:.1f}' for t in trained)})" if trained else "-")
         best = max((e[2], e[1]) for r in seeds.values() for e in r["evals"])
         cost_cell = f"{cost / base:.2f}x" if base else "-"
         lines.append(f"| {name}: {CANDIDATES.get(name, '')} | {len(seeds)} | {cost_cell} | " + " | ".join(cells)

@@ -101,6 +101,7 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     mf.main(["--data", str(data), "--out", str(out)])
     for fig, _, gamma_fig, _ in mf.TASKS.values():
         assert (out / fig).stat().st_size > 1000 and (out / gamma_fig).stat().st_size > 1000, fig
+        assert (out / fig.replace(".png", "_eval.png")).stat().st_size > 1000, fig  # their evals.csv
     tables = (out / "tables.md").read_text()
     assert "| adaptive (1 seed) |" in tables  # Tetris
     assert tables.count("| γ = 0.9 (1 seed) |") == 2  # both arm tasks
