@@ -27,7 +27,8 @@ def play_ppo(checkpoint, seed, delay=0.05):
     env = gym.make(env_id)
     if "ansi" in env.metadata.get("render_modes", []):
         env = gym.make(env_id, render_mode="ansi")
-    saved = ppo_adg.Args(**{**vars(ppo_adg.Args()), "net": "mlp", **checkpoint["args"]})  # runs before --net: MLPs
+    fields = vars(ppo_adg.Args())  # a run of an older version: its known arguments, today's defaults for the rest
+    saved = ppo_adg.Args(**{**fields, "net": "mlp", **{k: v for k, v in checkpoint["args"].items() if k in fields}})
     actor = ppo_adg.make_net(saved, env.observation_space.shape, env.action_space.n)
     actor.load_state_dict(checkpoint["actor"])
     (obs, _), total, lines, steps, done = env.reset(seed=seed), 0.0, 0, 0, False

@@ -1,7 +1,7 @@
 """PPO with two critics and the adaptive discount factor (Kim et al., Sensors 2022, Algorithm A1).
 
     python ppo_adg.py --gamma adaptive --seed 1          # Algorithm A1 on Tetris-v0
-    python ppo_adg.py --gamma 0.9 --env-id CartPole-v1   # plain PPO with a fixed discount
+    python ppo_adg.py --gamma 0.9 --env-id CartPole-v1 --num-envs 4 --num-minibatches 4   # plain PPO, fixed gamma
     python ppo_adg.py --gamma increasing                 # the Eq. 23 baseline
 
 CleanRL-style: arguments, equations, networks, envs, run folder, then Algorithm A1's loop; `python play.py RUN` watches.
@@ -49,7 +49,7 @@ class Args:
     vf_coef: float = arg(0.5, "weight of the critic losses")
     max_grad_norm: float = arg(0.5, "gradient-norm clip, per network")
     gae_lambda: float = arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
-    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): G_t(gamma_i) of A1 line 5")
+    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): A1 line 5's G_t(gamma_i)")
     net: str = arg("auto", "'columns' (Tetris: Conv1d across the board's columns), 'mlp', 'auto': columns on Tetris")
     hidden: str = arg("64,64", "channels (columns) or hidden layer sizes (mlp) of the actor and of each critic")
     gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
@@ -169,16 +169,16 @@ def mlp(in_dim, hidden, out_dim, out_gain):
 
 
 class ColumnNet(nn.Module):
-    """Tetris's (2, rows, cols) images: Conv1d layers (kernel 3, ReLU) across columns, a column's cells its channels;
-    the piece image joins the first layer. The actor scores each slot's 4 rotations from its 2 columns."""
+    """Tetris's (2, rows, cols) images: Conv1d layers (kernel 3, ReLU, `widths`) across columns, a column's cells its
+    channels, the piece's features added to each column's first; actor: slot s's 4 rotations from columns s, s + 1."""
 
-    def __init__(self, obs_shape, channels, out_dim, out_gain):
+    def __init__(self, obs_shape, widths, out_dim, out_gain):
         super().__init__()
         _, rows, cols = obs_shape
-        self.board, self.piece = nn.Conv1d(rows, channels[0], 3, padding=1), nn.Linear(rows * cols, channels[0])
-        self.body = nn.Sequential(*[m for a, b in zip(channels, channels[1:]) for m in (nn.Conv1d(a, b, 3, padding=1),
-                                                                                         nn.ReLU())])
-        self.head = nn.Conv1d(channels[-1], 4, 2) if out_dim > 1 else nn.Linear(channels[-1] * cols, 1)
+        self.board, self.piece = nn.Conv1d(rows, widths[0], 3, padding=1), nn.Linear(rows * cols, widths[0])
+        convs = [nn.Conv1d(a, b, 3, padding=1) for a, b in zip(widths, widths[1:])]
+        self.body = nn.Sequential(*[m for conv in convs for m in (conv, nn.ReLU())])
+        self.head = nn.Conv1d(widths[-1], 4, 2) if out_dim > 1 else nn.Linear(widths[-1] * cols, 1)
         for layer in self.modules():  # CleanRL's init, as mlp()
             if isinstance(layer, (nn.Linear, nn.Conv1d)):
                 nn.init.orthogonal_(layer.weight, out_gain if layer is self.head else np.sqrt(2))
@@ -192,7 +192,7 @@ class ColumnNet(nn.Module):
 def make_net(args, obs_shape, out_dim):
     """The actor (out_dim = number of actions; CleanRL's near-uniform first policy) or a critic (out_dim = 1)."""
     hidden, out_gain = [int(h) for h in args.hidden.split(",")], 1.0 if out_dim == 1 else 0.01
-    if args.net == "mlp" or (args.net == "auto" and not args.env_id.startswith("Tetris")):
+    if args.net == "mlp" or (args.net == "auto" and args.env_id != "Tetris-v0"):
         return mlp(int(np.prod(obs_shape)), hidden, out_dim, out_gain)
     if len(obs_shape) != 3 or obs_shape[0] != 2 or out_dim not in (1, 4 * (obs_shape[2] - 1)):
         raise UserError(f"--net columns needs Tetris-v0's observation and actions, not {obs_shape} and {out_dim}")
@@ -230,7 +230,7 @@ class LoopState:
     gamma2: float
     np_rng: np.random.Generator  # minibatch order
     next_obs: np.ndarray
-    episode: np.ndarray  # (N, 3): return, length and lines of each env's game in progress
+    episode: np.ndarray  # (N, 3): return, lines and length of each env's game in progress
     delta_prev: float | None = None  # Eq. 13's delta_{t-1}
     met_update: int | None = None  # the update at which gamma1 met gamma2
     met_step: int | None = None
@@ -324,6 +324,7 @@ class RunFolder:
         return final
 
 
+# ---- training: Algorithm A1 ---------------------------------------------------------------------
 def ppo_update(actor, critics, optimizer, rollout, np_rng, args):
     """A1 line 15: update_epochs passes of minibatch PPO on a rollout (obs, actions, log-probs, A(gamma1), [critic
     targets]), minimising Eq. 16's clipped loss - entropy bonus + critic squared errors; returns the losses' means."""
@@ -353,12 +354,12 @@ def ppo_update(actor, critics, optimizer, rollout, np_rng, args):
 
 
 def add_step(episode, reward, done, info):
-    """Add a vector step to `episode`, each env's (return, length, lines) so far (lines: Tetris's, final_info's on a
-    game's last step); returns [(env, (return, lines, length))] of the games that ended, and zeroes their rows."""
+    """Add a vector step to `episode`, each env's (return, lines, length) so far (lines: Tetris's info["lines"], from
+    final_info on a game's last step, where autoreset zeroes it); returns [(env, row)] of the ended games, zeroed."""
     lines, final = info.get("lines", np.zeros(len(done), np.int64)), info.get("final_info", {})
     lines = np.where(done, final["lines"], lines) if "lines" in final else lines
-    episode += np.stack([reward, np.ones(len(done)), lines], axis=1)
-    ended = [(i, (float(episode[i, 0]), int(episode[i, 2]), int(episode[i, 1]))) for i in np.flatnonzero(done)]
+    episode += np.stack([reward, lines, np.ones(len(done))], axis=1)
+    ended = [(i, (float(episode[i, 0]), int(episode[i, 1]), int(episode[i, 2]))) for i in np.flatnonzero(done)]
     episode[done] = 0.0
     return ended
 
@@ -366,7 +367,7 @@ def add_step(episode, reward, done, info):
 @torch.no_grad()
 def evaluate(actor, args):
     """(return, lines, length, capped) of eval_episodes greedy games, one per env, on boards seeded apart from training,
-    cut at eval_max_steps (or the env's own limit, if shorter); draws none of the training run's random numbers."""
+    cut at eval_max_steps (or --max-episode-steps or the env's limit, if shorter); uses none of training's RNGs."""
     limits = [args.eval_max_steps, args.max_episode_steps, gym.spec(args.env_id).max_episode_steps]
     with contextlib.closing(make_envs(args.env_id, args.eval_episodes, min(x for x in limits if x))) as envs:
         obs, episode, games = envs.reset(seed=args.seed + EVAL_SEED)[0], np.zeros((args.eval_episodes, 3)), {}
@@ -382,6 +383,7 @@ def train(args):
     """Algorithm A1 (adaptive), or PPO with a fixed or Eq. 23 discount; returns final.json's summary."""
     run = RunFolder(args)
     args, mode = run.args, parse_gamma(run.args.gamma)
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # deterministic cuBLAS, on a GPU
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     torch.manual_seed(args.seed)
@@ -407,8 +409,7 @@ def train(args):
     val_buf, boot_buf = np.zeros((2, T, N), np.float32), np.zeros((2, T, N), np.float32)
     bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step", disable=not args.progress)
     saved_at = time.time()
-    @torch.no_grad()
-    def value(critic, obs):  # V(obs) of a batch of observations, as a numpy array
+    def value(critic, obs):  # V(obs) of a batch of observations, as a numpy array (called under no_grad)
         return critic(torch.as_tensor(obs, dtype=torch.float32, device=args.device)).squeeze(-1).cpu().numpy()
     with run.stop_signals() as stopped_by:
         while state.update < num_updates and not stopped_by:
@@ -416,26 +417,26 @@ def train(args):
             state.update += 1
             critics = [critic1, critic2] if critic2 and state.met_update is None else [critic1]  # critic 2 until met
             # ---- A1 line 4: roll out the current policy in the N envs ----
-            for t in range(T):
-                obs_buf[t] = state.next_obs
-                with torch.no_grad():
+            with torch.no_grad():
+                for t in range(T):
+                    obs_buf[t] = state.next_obs
                     x = torch.as_tensor(state.next_obs, dtype=torch.float32, device=args.device)  # once for all nets
                     logp_all = torch.log_softmax(actor(x), -1)
                     u = torch.rand(N, 1, device=args.device)  # inverse-CDF sampling: a third of multinomial's cost
                     action = (logp_all.exp().cumsum(-1) < u).sum(-1, keepdim=True).clamp_(max=n_actions - 1)
                     logp_buf[t] = logp_all.gather(1, action).squeeze(1).cpu().numpy()
                     val_buf[:len(critics), t] = [value(critic, x) for critic in critics]
-                act_buf[t] = action = action.squeeze(1).cpu().numpy()
-                state.next_obs, reward, terminated, truncated, info = envs.step(action)
-                rew_buf[t], done_buf[t], boot_buf[:, t] = reward, terminated | truncated, 0.0
-                cut = np.flatnonzero(truncated & ~terminated)
-                if len(cut):  # a time limit is not a game over: bootstrap from V(final obs)
-                    for i, critic in enumerate(critics):
-                        boot_buf[i, t, cut] = value(critic, np.stack(info["final_obs"][cut]))
-                state.global_step += N
-                for _env, game in add_step(state.episode, reward, done_buf[t], info):
-                    episodes_csv.writerow([state.global_step, *game])
-            last_values = [value(critic, state.next_obs) for critic in critics]
+                    act_buf[t] = action = action.squeeze(1).cpu().numpy()
+                    state.next_obs, reward, terminated, truncated, info = envs.step(action)
+                    rew_buf[t], done_buf[t], boot_buf[:, t] = reward, terminated | truncated, 0.0
+                    cut = np.flatnonzero(truncated & ~terminated)
+                    if len(cut):  # a time limit is not a game over: bootstrap from V(final obs)
+                        for i, critic in enumerate(critics):
+                            boot_buf[i, t, cut] = value(critic, np.stack(info["final_obs"][cut]))
+                    state.global_step += N
+                    for _env, game in add_step(state.episode, reward, done_buf[t], info):
+                        episodes_csv.writerow([state.global_step, *game])
+                last_values = [value(critic, state.next_obs) for critic in critics]
             # ---- A1 lines 5-6: G_t(gamma_i) and A_t(gamma_i), each critic at its own discount ----
             def adv_of(i, gamma, lam=args.gae_lambda):  # Eq. 18 for critic i + 1 (a cut's bootstrap joins its reward)
                 return advantages(rew_buf + gamma * boot_buf[i], val_buf[i], last_values[i], done_buf, gamma, lam)

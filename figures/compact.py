@@ -1,17 +1,17 @@
 """Compact logs of long runs: what `figures/data/` keeps of a run folder, and how it is read back.
 
 A 20M-placement Tetris run logs about 250k games (episodes.csv, several MB); a figure needs their
-average over stretches of the run. `compact_run` writes, beside the run's args.json, final.json and
-evals.csv (all kept whole), one `train.csv`: a row per block of `every` updates with the block's last
-update row (global_step, update, gamma1, ... as updates.csv) and its training episodes' count, mean
-and max of each measure (`games`, `lines_mean`, `lines_max`, ...). `read_train` reads it back.
+average over stretches of the run. `compact_run` keeps the run's args.json, final.json, evals.csv
+and updates.csv (gzipped) whole and replaces episodes.csv by `train.csv`: a row per block of `every`
+updates with the block's last update row (global_step, update, gamma1, ... as updates.csv) and its
+training episodes' count, mean and max of each measure (`games`, `lines_mean`, `lines_max`, ...).
 
-    python figures/compact.py runs/search/col64_s1 figures/data/tetris_search/col64__s1 --every 10
+    python figures/compact.py runs/search/mlp_s1 figures/data/tetris_search/mlp__s1 --every 10
 """
 
 import argparse
 import csv
-import json
+import gzip
 import shutil
 import sys
 from pathlib import Path
@@ -45,29 +45,30 @@ def block_rows(updates, episodes, every):
     return rows
 
 
+class CompactError(ValueError):
+    """A run folder that cannot be compacted (unfinished, or with no update logged)."""
+
+
 def compact_run(src, dst, every=10):
     """Write src's compact form into dst (made if missing); returns the number of train.csv rows."""
     src, dst = Path(src), Path(dst)
     if not (src / "final.json").exists():
-        raise SystemExit(f"compact.py: error: {src} has no final.json (unfinished runs are not compacted)")
+        raise CompactError(f"{src} has no final.json (unfinished runs are not compacted)")
+    updates = read_csv(src / "updates.csv")
+    if not updates:
+        raise CompactError(f"{src} logged no update")
     dst.mkdir(parents=True, exist_ok=True)
     for name in KEEP:
         if (src / name).exists():
             shutil.copyfile(src / name, dst / name)
-    rows = block_rows(read_csv(src / "updates.csv"), read_csv(src / "episodes.csv"), every)
+    with open(src / "updates.csv", "rb") as f, gzip.GzipFile(dst / "updates.csv.gz", "wb", mtime=0) as out:
+        shutil.copyfileobj(f, out)
+    rows = block_rows(updates, read_csv(src / "episodes.csv"), every)
     with open(dst / "train.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     return len(rows)
-
-
-def read_train(run_dir):
-    """train.csv's rows with numbers as floats ('' as None), and the run's args.json."""
-    run_dir = Path(run_dir)
-    rows = [{k: (float(v) if v not in ("", "True", "False") else (None if v == "" else v == "True"))
-             for k, v in r.items()} for r in read_csv(run_dir / "train.csv")]
-    return rows, json.loads((run_dir / "args.json").read_text())
 
 
 def main(argv=None):
@@ -78,7 +79,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.every < 1:
         parser.error("--every must be >= 1")
-    print(f"{args.dst}: {compact_run(args.src, args.dst, args.every)} rows", file=sys.stderr)
+    try:
+        print(f"{args.dst}: {compact_run(args.src, args.dst, args.every)} rows", file=sys.stderr)
+    except CompactError as e:
+        parser.exit(2, f"compact.py: error: {e}\n")
 
 
 if __name__ == "__main__":

@@ -44,6 +44,9 @@ def load(folder):
     """{candidate: {seed: {"args", "evals": [(step, cpu_min, mean greedy lines, games)], "train": rows}}}."""
     runs = {}
     for run in sorted(p for p in Path(folder).iterdir() if p.is_dir()) if Path(folder).is_dir() else []:
+        if "__s" not in run.name or not all((run / n).exists() for n in ("args.json", "evals.csv", "train.csv")):
+            print(f"tetris search: {run} is not a compact run folder (compact.py), skipped")
+            continue
         candidate, seed = run.name.rsplit("__s", 1)
         by_step = {}
         for r in read_csv(run / "evals.csv"):
@@ -81,8 +84,8 @@ def table(runs):
     base = np.mean([cost_per_placement(r) for r in runs.get(BASELINE, {}).values()]) if BASELINE in runs else None
     lines = ["# The Tetris learner search (greedy lines per game)", "",
              "Every run: ppo_adg.py on Tetris-v0, one torch thread, Eq. 17 critics, Eq. 18 advantages (lambda = 1);",
-             "greedy evaluation of 50 games every --eval-every placements (1M; 0.5M for default_adaptive) on boards",
-             "seeded apart from training. Core-minutes: the",
+             "greedy evaluation of 50 games every --eval-every placements (1M; 0.5M for default_adaptive, see each",
+             "run's args.json) on boards seeded apart from training. Core-minutes: the",
              "run's own CPU time spent training. Cells: mean over seeds (each seed), at the last evaluation within",
              "that many core-minutes; '-' where the run stopped earlier. Cost: CPU seconds per placement against",
              f"the old default's ({BASELINE}), from the same logs.", "",
@@ -119,6 +122,8 @@ def figure(runs, out):
     a.set(xlabel="core-minutes of training", ylabel="greedy lines per game (50 games)",
           title="Every candidate, every seed (γ = 0.9 unless named)")
     a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    if DEFAULT not in runs:
+        b.text(0.5, 0.5, f"no run of {DEFAULT} yet", ha="center", transform=b.transAxes)
     for i, run in enumerate(runs.get(DEFAULT, {}).values()):
         ev = np.array([(e[0], e[2]) for e in run["evals"]])
         tr = np.array([(float(r["global_step"]), float(r["lines_mean"])) for r in run["train"] if r["lines_mean"]])
@@ -126,9 +131,11 @@ def figure(runs, out):
         b.plot(tr[:, 0] / 1e6, tr[:, 1], color="tab:blue", lw=1, label="training (sampled actions)" if i == 0 else None)
     b.set(xlabel="placements (millions)", ylabel="lines per game",
           title=f"The default ({DEFAULT}): greedy and training, each seed")
-    b.legend(fontsize=7, loc="upper left")
-    fig.text(0.5, 0.005, "Training: mean over the games that ended in each block of 10 updates (81,920 placements); "
-             "greedy: mean of 50 games per evaluation. No other smoothing.", ha="center", fontsize=7)
+    if DEFAULT in runs:
+        b.legend(fontsize=7, loc="upper left")
+    fig.text(0.5, 0.005, "Training: mean over the games that ended in each block of 10 updates (compact.py's train.csv; "
+             "81,920 placements at 64 envs); greedy: mean of 50 games per evaluation. No other smoothing.",
+             ha="center", fontsize=7)
     fig.tight_layout(rect=(0, 0.03, 1, 1))
     fig.savefig(out / "fig_tetris_search.png", dpi=120)
     plt.close(fig)

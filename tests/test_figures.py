@@ -175,14 +175,15 @@ def test_compact_runs_and_the_tetris_search_table(tmp_path, restore_torch_settin
                                    eval_every=1024, eval_episodes=3, run_dir=str(tmp_path / "runs" / name),
                                    progress=False))
         assert compact.compact_run(tmp_path / "runs" / name, tmp_path / "data" / f"{name}__s1", every=3) == 2
-    rows, args = compact.read_train(tmp_path / "data" / "columns__s1")
+    rows = list(csv.DictReader(open(tmp_path / "data" / "columns__s1" / "train.csv")))
     episodes = list(csv.DictReader(open(tmp_path / "runs" / "columns" / "episodes.csv")))
-    assert args["net"] == "columns" and [r["update"] for r in rows] == [3.0, 4.0]
-    assert sum(r["games"] for r in rows) == len(episodes)
-    assert max(r["lines_max"] for r in rows) == max(float(e["lines"]) for e in episodes)
+    assert [r["update"] for r in rows] == ["3", "4"]
+    assert sum(int(r["games"]) for r in rows) == len(episodes)
+    assert max(float(r["lines_max"]) for r in rows) == max(float(e["lines"]) for e in episodes)
     assert sorted(p.name for p in (tmp_path / "data" / "mlp__s1").iterdir()) == ["args.json", "evals.csv",
-                                                                                "final.json", "train.csv"]
-    with pytest.raises(SystemExit, match="final.json"):
+                                                                                "final.json", "train.csv",
+                                                                                "updates.csv.gz"]
+    with pytest.raises(compact.CompactError, match="final.json"):
         compact.compact_run(tmp_path / "nothing", tmp_path / "data" / "x")
     tetris_search.main(["--data", str(tmp_path / "data"), "--out", str(tmp_path)])
     table = (tmp_path / "tetris_search.md").read_text()

@@ -692,8 +692,8 @@ def test_greedy_evaluation_plays_the_most_probable_action(monkeypatch):
 @pytest.mark.slow
 def test_ppo_solves_cartpole(tmp_path):
     run = tmp_path / "solve"
-    run_cli("--env-id", "CartPole-v1", "--gamma", "0.99", "--num-envs", "4", "--num-steps", "128", "--hidden", "64,64",
-            "--lr", "2.5e-4", "--gae-lambda", "0.95", "--total-steps", "500000", "--run-dir", str(run), timeout=3600)
+    run_cli("--env-id", "CartPole-v1", "--gamma", "0.99", "--num-envs", "4", "--num-steps", "128", "--num-minibatches",
+            "4", "--hidden", "64,64", "--lr", "2.5e-4", "--gae-lambda", "0.95", "--total-steps", "500000", "--run-dir", str(run), timeout=3600)
     returns = np.array([float(r["episode_return"]) for r in read_csv(run / "episodes.csv")])
     rolling = np.convolve(returns, np.ones(100) / 100, mode="valid")
     assert rolling.max() >= 475  # solved: mean return over 100 consecutive episodes
