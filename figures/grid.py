@@ -110,17 +110,19 @@ def steps_done(run_dir):
 
 def planned_args(cmd):
     """The agent's own Args for a planned command line (its defaults filled in), as a dict."""
-    sys.path.insert(0, str(ROOT))
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
     agent = __import__(Path(cmd[1]).stem)
     return vars(agent.parse_args(cmd[2:]))
 
 
-def differences(run_args, planned):
-    """Names of the arguments on which a run's args.json and the plan differ ('version' if the
-    agent's arguments themselves changed since the run)."""
+def differences(run_args, planned, free=FREE):
+    """Names of the arguments outside `free` on which two runs' args.json (or a run's and the plan)
+    differ; ['version'] if the agent's arguments themselves changed between them. make_figures.py
+    uses it too, with the seed free and the budget not."""
     if set(run_args) != set(planned):
         return ["version"]
-    return [k for k in planned if k not in FREE and run_args[k] != planned[k]]
+    return [k for k in planned if k not in free and run_args[k] != planned[k]]
 
 
 def run_state(run_dir, cmd):
@@ -146,8 +148,7 @@ def check_collect(run_dir, target, force):
     if force or not (target / "args.json").exists() or not (run_dir / "args.json").exists():
         return
     committed, ours = (json.loads((d / "args.json").read_text()) for d in (target, run_dir))
-    changed = differences(committed, ours) + (["total_steps"] if committed.get("total_steps") != ours["total_steps"]
-                                              else [])
+    changed = differences(committed, ours, free=[k for k in FREE if k != "total_steps"])
     if changed:
         raise GridError(f"{rel(target)} holds a committed run with other {', '.join(changed)} than "
                         f"{rel(run_dir)}: pass --force to replace it")
@@ -189,13 +190,6 @@ def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root)
-    if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
-        states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}
-        with contextlib.suppress(BrokenPipeError):  # piped into head, say
-            for run_dir, cmd in runs:
-                if states[run_dir] != "finished":
-                    print(shlex.join(cmd + (["--resume"] if states[run_dir] == "resume" else [])))
-        return
     if args.collect:
         present = [run_dir for run_dir, _ in runs if run_dir.exists()]
         for run_dir in present:  # every check before any copy: all or nothing
@@ -204,8 +198,14 @@ def run_grid(args, parser):
             collect(run_dir, args.data_root / args.task / run_dir.name)
         print(f"{args.task}: collected {len(present)} runs into {rel(args.data_root / args.task)}")
         return
-    budget = args.total_steps or GRIDS[args.task]["total_steps"]
     states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs
+    if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
+        with contextlib.suppress(BrokenPipeError):  # piped into head, say
+            for run_dir, cmd in runs:
+                if states[run_dir] != "finished":
+                    print(shlex.join(cmd + (["--resume"] if states[run_dir] == "resume" else [])))
+        return
+    budget = args.total_steps or GRIDS[args.task]["total_steps"]
     todo = [(d, c) for d, c in runs if states[d] != "finished"]
     print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
           f"{budget:,} steps each, {args.jobs} at a time")

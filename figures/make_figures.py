@@ -30,6 +30,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import grid  # noqa: E402  (this folder: which arguments make two runs different runs)
 import tetris_search  # noqa: E402  (this folder: the Tetris learner search's table and figure)
 
 HERE = Path(__file__).resolve().parent
@@ -163,16 +164,16 @@ def load_task(folder):
     return runs, unfinished, critics
 
 
-RUN_ONLY = ("seed", "run_dir", "runs_root", "resume", "progress", "torch_threads", "checkpoint_minutes", "device")
+SEED_ONLY = ["seed"] + [k for k in grid.FREE if k != "total_steps"]  # what seeds of one setting may differ in
 
 
 def check_same_runs(task, setting, first, other):
     """Stop with one line if two seeds of one setting ran with other arguments (a budget, a flag) or
     another version of the agent (other argument names): their curves would not be one setting's."""
-    if set(first) != set(other):
+    changed = grid.differences(first, other, free=SEED_ONLY)
+    if changed == ["version"]:
         raise SystemExit(f"make_figures.py: error: {task}, {label(setting)}: seeds {first['seed']} and "
                          f"{other['seed']} ran with different versions of the agent; rerun or move one away")
-    changed = [k for k in first if k not in RUN_ONLY and first[k] != other[k]]
     if changed:
         raise SystemExit(f"make_figures.py: error: {task}, {label(setting)}: seeds {first['seed']} and "
                          f"{other['seed']} ran with different {', '.join(changed)}; rerun or move one away")

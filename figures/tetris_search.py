@@ -11,7 +11,6 @@ the process CPU time the run spent training (evaluations excluded), from evals.c
 """
 
 import argparse
-import csv
 import json
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from compact import read_csv  # noqa: E402  (this folder)
 
 HERE = Path(__file__).resolve().parent
 BASELINE = "mlp"  # ppo_adg.py's defaults before this search: its cost per placement is 1x
@@ -33,11 +33,6 @@ CANDIDATES = {  # name: what differs from ppo_adg.py's defaults before the searc
     "default_adaptive": "as columns, gamma adaptive (the main job's settings and seed, run on to 2.4M)",
 }
 MARKS = (15, 60)  # core-minutes at which the table reads each run
-
-
-def read_csv(path):
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
 
 
 def load(folder):
