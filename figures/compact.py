@@ -12,6 +12,7 @@ training episodes' count, mean and max of each measure (`games`, `lines_mean`, `
 import argparse
 import csv
 import gzip
+import io
 import shutil
 import sys
 from pathlib import Path
@@ -20,7 +21,11 @@ KEEP = ("args.json", "final.json", "evals.csv")
 
 
 def read_csv(path):
-    with open(path, newline="") as f:
+    """Rows of a CSV as dicts; `path` may also be the .csv.gz beside it (committed logs are gzipped)."""
+    path = Path(path)
+    if not path.exists() and Path(str(path) + ".gz").exists():
+        path = Path(str(path) + ".gz")
+    with (gzip.open(path, "rt", newline="") if path.suffix == ".gz" else open(path, newline="")) as f:
         return list(csv.DictReader(f))
 
 
@@ -49,10 +54,12 @@ class CompactError(ValueError):
     """A run folder that cannot be compacted (unfinished, or with no update logged)."""
 
 
-def compact_run(src, dst, every=10):
-    """Write src's compact form into dst (made if missing); returns the number of train.csv rows."""
+def compact_run(src, dst, every=10, unfinished=False):
+    """Write src's compact form into dst (made if missing); returns the number of train.csv rows.
+    src may hold the logs gzipped (a committed run). An unfinished run is refused unless
+    `unfinished` (grid.py --collect copies runs so far); its last block may hold fewer updates."""
     src, dst = Path(src), Path(dst)
-    if not (src / "final.json").exists():
+    if not unfinished and not (src / "final.json").exists():
         raise CompactError(f"{src} has no final.json (unfinished runs are not compacted)")
     updates = read_csv(src / "updates.csv")
     if not updates:
@@ -61,14 +68,22 @@ def compact_run(src, dst, every=10):
     for name in KEEP:
         if (src / name).exists():
             shutil.copyfile(src / name, dst / name)
-    with open(src / "updates.csv", "rb") as f, gzip.GzipFile(dst / "updates.csv.gz", "wb", mtime=0) as out:
-        shutil.copyfileobj(f, out)
+    if (src / "updates.csv").exists():
+        with open(src / "updates.csv", "rb") as f, gzip.GzipFile(dst / "updates.csv.gz", "wb", mtime=0) as out:
+            shutil.copyfileobj(f, out)
+    else:  # a committed run: its updates.csv.gz as it is
+        shutil.copyfile(src / "updates.csv.gz", dst / "updates.csv.gz")
     rows = block_rows(updates, read_csv(src / "episodes.csv"), every)
-    with open(dst / "train.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    (dst / "train.csv").write_text(csv_text(rows))
     return len(rows)
+
+
+def csv_text(rows):
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
 
 
 def main(argv=None):

@@ -17,7 +17,8 @@ grid. A run with a larger budget than the grid's is refused. Each run uses one t
 
 Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only through `--collect`
 (`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`; checkpoints stay under
-`runs/`). `--collect` refuses to replace a committed run made with other arguments or another budget
+`runs/`). Tetris grids commit `train.csv` instead of their games: a row per 10 updates with the
+games' count, mean and max of each measure (figures/compact.py), 30x smaller. `--collect` refuses to replace a committed run made with other arguments or another budget
 unless `--force` is given.
 """
 
@@ -36,11 +37,13 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+import compact  # this folder: the compact logs of long runs
+
 ROOT = Path(__file__).resolve().parents[1]
 # Per-run budgets are picked so a whole grid takes about 2.5 hours on 2 cores (see the README).
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
-                   gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"]),
+                   gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True),
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
@@ -53,7 +56,7 @@ GRIDS = {
     # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed gamma of
     # the committed tables, with evaluations along the way), and the episodic arm with goals anywhere
     "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
-                         gammas=["adaptive", "0.9", "0.5"]),
+                         gammas=["adaptive", "0.9", "0.5"], compact=True),
     "pilot_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                gammas=["adaptive", "0.7", "0.98"]),
     "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000, gammas=["0.98", "0.7"],
@@ -63,6 +66,7 @@ GRIDS = {
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
+COMPACT_EVERY = 10  # updates per train.csv row of a grid with compact=True
 # what may differ between a run's args.json and the grid's plan without making it another run
 FREE = ("total_steps", "run_dir", "runs_root", "resume", "progress", "torch_threads", "checkpoint_minutes", "device")
 
@@ -154,7 +158,15 @@ def check_collect(run_dir, target, force):
                         f"{rel(run_dir)}: pass --force to replace it")
 
 
-def collect(run_dir, target):
+def collect(run_dir, target, compact_logs=False):
+    """Copy a run's logs into target: small files as they are, the logs gzipped; with compact_logs
+    (a long PPO run: ~250k games at 10M placements) episodes.csv becomes train.csv, its games
+    averaged per 10 updates (figures/compact.py)."""
+    if compact_logs:
+        for stale in ("episodes.csv.gz", "train.csv"):
+            (target / stale).unlink(missing_ok=True)
+        compact.compact_run(run_dir, target, every=COMPACT_EVERY, unfinished=True)
+        return
     target.mkdir(parents=True, exist_ok=True)
     for name in SMALL_FILES:
         if (run_dir / name).exists():
@@ -195,7 +207,7 @@ def run_grid(args, parser):
         for run_dir in present:  # every check before any copy: all or nothing
             check_collect(run_dir, args.data_root / args.task / run_dir.name, args.force)
         for run_dir in present:
-            collect(run_dir, args.data_root / args.task / run_dir.name)
+            collect(run_dir, args.data_root / args.task / run_dir.name, GRIDS[args.task].get("compact", False))
         print(f"{args.task}: collected {len(present)} runs into {rel(args.data_root / args.task)}")
         return
     states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs

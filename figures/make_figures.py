@@ -143,21 +143,41 @@ def read_csv(path):
     return {k: np.array([value[r[k]] if r[k] in value else float(r[k]) for r in rows]) for k in rows[0]}
 
 
+def read_training(run):
+    """A run's training episodes as columns plus `weight`: from episodes.csv[.gz], one row per
+    episode (weight 1); from a compact run's train.csv (figures/compact.py), one row per block of
+    10 updates that ended a game, each measure the block's mean (`<m>_max` its max), weight its
+    games. None if the run has neither."""
+    for name in ("episodes.csv", "episodes.csv.gz"):
+        if (run / name).exists():
+            episodes = read_csv(run / name)
+            return dict(episodes, weight=np.ones(len(episodes["global_step"]))) if episodes else None
+    if not (run / "train.csv").exists():
+        return None
+    blocks = read_csv(run / "train.csv")
+    played = blocks["games"] > 0
+    columns = dict(global_step=blocks["global_step"][played], weight=blocks["games"][played])
+    for key in blocks:
+        if key.endswith("_mean") and key[:-5] + "_max" in blocks:  # an episode measure (adv1_mean is not)
+            columns[key[:-5]] = blocks[key][played]
+            columns[key[:-5] + "_max"] = blocks[key[:-5] + "_max"][played]
+    return columns
+
+
 def load_task(folder):
     """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}, {setting: critic
     targets of its ppo_adg.py runs, from args.json: none there before issue 11, i.e. 'mc'}) for every
-    run folder under `folder`."""
+    run folder under `folder`; episodes as read_training gives them."""
     runs, unfinished, critics, made_with = {}, {}, {}, {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
-        logs = [next((run / n for n in (name, name + ".gz") if (run / n).exists()), None)
-                for name in ("episodes.csv", "updates.csv")]
-        if (run / "args.json").exists() and all(logs):
+        updates = next((run / n for n in ("updates.csv", "updates.csv.gz") if (run / n).exists()), None)
+        if (run / "args.json").exists() and updates:
             run_args = json.loads((run / "args.json").read_text())
             setting, seed = run_setting(run_args)
             check_same_runs(folder.name, setting, made_with.setdefault(setting, run_args), run_args)
             if "num_minibatches" in run_args:  # a ppo_adg.py run
                 critics.setdefault(setting, set()).add(run_args.get("critic_target", "mc"))
-            episodes, updates = read_csv(logs[0]), read_csv(logs[1])
+            episodes, updates = read_training(run), read_csv(updates)
             if episodes and updates:
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
                 unfinished[setting] = unfinished.get(setting, 0) + (not (run / "final.json").exists())
@@ -221,25 +241,36 @@ def figure_title(file_name, task, what):
 
 
 def measure(task, episodes):
-    """The task's per-episode measure, as plotted in Fig. 8 / 12 / 14."""
+    """The task's per-episode measure, as plotted in Fig. 8 / 12 / 14 (a compact run's: per block)."""
     if task == "tetris":
         return episodes["lines"]
     if task == "arm_episodic":
+        if (episodes["weight"] != 1).any():
+            raise ValueError("the episodic arm's success ratio needs every episode (its runs are not compacted)")
         return trailing_mean(episodes["goal_reached"], 100)
     return episodes["paths"]
+
+
+def weighted_tail_mean(values, weights, fraction):
+    """Mean over the last `fraction` of the episodes (a compact run: of its games, in whole blocks)."""
+    after = np.cumsum(weights[::-1])[::-1] - weights  # episodes after each row's
+    tail = after < fraction * weights.sum()
+    return float(np.average(values[tail], weights=weights[tail]))
 
 
 STEP_BINS = 40  # the step axis of Figures 8, 12, 14: each seed's episodes averaged in 40 equal bins of steps
 
 
-def binned_by_step(steps, values, edges):
-    """Mean of the episodes that ended in each bin [edges[i], edges[i + 1]) of env steps; a bin with
-    none carries the bin before it (NaN before the first episode)."""
+def binned_by_step(steps, values, edges, weights=None):
+    """Mean of the episodes that ended in each bin [edges[i], edges[i + 1]) of env steps (weighted:
+    a compact run's blocks count their games); a bin with none carries the bin before it (NaN
+    before the first episode)."""
+    weights = np.ones(len(values)) if weights is None else weights
     which = np.searchsorted(edges, steps, side="right") - 1
     means = np.full(len(edges) - 1, np.nan)
     for b in range(len(edges) - 1):
-        inside = values[which == b]
-        means[b] = inside.mean() if len(inside) else (means[b - 1] if b else np.nan)
+        inside = which == b
+        means[b] = np.average(values[inside], weights=weights[inside]) if inside.any() else (means[b - 1] if b else np.nan)
     return means
 
 
@@ -254,14 +285,14 @@ def curve_figure(task, runs, out, episode_axis=False):
             for i, (ep, _) in enumerate(runs[setting].values()):
                 y = measure(task, ep)
                 window = max(1, len(y) // 50) if task != "arm_episodic" else 1
-                ax.plot(np.arange(1, len(y) + 1), trailing_mean(y, window), color=c, lw=0.8,
+                ax.plot(np.cumsum(ep["weight"]), trailing_mean(y, window), color=c, lw=0.8,
                         label=name if i == 0 else None)
             continue
         last = max(float(up["global_step"][-1]) for _, up in runs[setting].values())
         edges = np.linspace(0, last, STEP_BINS + 1)
         edges[-1] = np.nextafter(last, np.inf)  # the last episode falls in the last bin
-        stack = np.stack([binned_by_step(ep["global_step"], measure(task, ep), edges) for ep, _ in
-                          runs[setting].values()])
+        stack = np.stack([binned_by_step(ep["global_step"], measure(task, ep), edges, ep["weight"])
+                          for ep, _ in runs[setting].values()])
         x = (edges[:-1] + edges[1:]) / 2
         keep = ~np.isnan(stack).any(axis=0)
         ax.plot(x[keep], stack[:, keep].mean(axis=0), color=c, label=name)
@@ -285,18 +316,24 @@ def curve_figure(task, runs, out, episode_axis=False):
 EVAL_MEASURE = {"tetris": "lines", "arm_episodic": "goal_reached", "arm_continuing": "paths"}
 
 
+def run_evals(run, task):
+    """(global steps, mean of the task's measure over each evaluation's episodes) from a run's evals.csv
+    (the agents' greedy evaluations), or None if it has none."""
+    rows = read_csv(run / "evals.csv") if (run / "evals.csv").exists() else {}
+    if not rows:
+        return None
+    steps = np.unique(rows["global_step"])
+    return steps, np.array([rows[EVAL_MEASURE[task]][rows["global_step"] == s].mean() for s in steps])
+
+
 def load_evals(folder, task):
-    """{setting: {seed: (global steps, mean of the task's measure over each evaluation's episodes)}}
-    from the evals.csv of every run under `folder` that has one (the agents' greedy evaluations)."""
+    """{setting: {seed: (global steps, eval means)}} from every run under `folder` with an evals.csv."""
     evals = {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
-        if (run / "evals.csv").exists() and (run / "args.json").exists():
-            rows = read_csv(run / "evals.csv")
-            if rows:
-                steps = np.unique(rows["global_step"])
-                means = np.array([rows[EVAL_MEASURE[task]][rows["global_step"] == s].mean() for s in steps])
-                setting, seed = run_setting(json.loads((run / "args.json").read_text()))
-                evals.setdefault(setting, {})[seed] = (steps, means)
+        found = run_evals(run, task) if (run / "args.json").exists() else None
+        if found:
+            setting, seed = run_setting(json.loads((run / "args.json").read_text()))
+            evals.setdefault(setting, {})[seed] = found
     return evals
 
 
@@ -321,6 +358,68 @@ def eval_figure(task, evals, out):
     fig.tight_layout()
     fig.savefig(out / name, dpi=120)
     plt.close(fig)
+
+
+EVAL_LAST = 0.2  # a run's eval score: the mean of its evaluations in the last 20% of its env steps
+
+
+def eval_score(steps, means):
+    """A run's eval score: the mean of its evaluations after 80% of its last one's step (every
+    evaluation plays the same number of episodes, so it is the mean over those episodes too)."""
+    return float(means[steps > (1 - EVAL_LAST) * steps[-1]].mean())
+
+
+def difference_ci(a, b, n_boot=10_000, level=0.95, seed=0):
+    """Percentile bootstrap CI of mean(a) - mean(b), the seeds of each resampled on their own."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    diffs = (a[rng.integers(0, len(a), (n_boot, len(a)))].mean(axis=1)
+             - b[rng.integers(0, len(b), (n_boot, len(b)))].mean(axis=1))
+    return tuple(np.percentile(diffs, [50 * (1 - level), 50 * (1 + level)]))
+
+
+def seeds_for_precision(values, target=0.2):
+    """Seeds whose 95% CI half-width, 1.96 sd / sqrt(n) (normal approximation), is `target` of the
+    mean, from these seeds' spread."""
+    values = np.asarray(values, float)
+    mean, sd = values.mean(), values.std(ddof=1)
+    return math.inf if mean <= 0 else max(len(values), math.ceil((1.96 * sd / (target * mean)) ** 2))
+
+
+def eval_table(task, evals):
+    """The task's eval scores per setting: mean [95% CI over seeds], the CI half-width as a share of the
+    mean (and the seeds that would bring it to 20% where it is more), each seed; then adaptive minus the
+    best fixed gamma with its bootstrap CI."""
+    what = {"tetris": "greedy lines per game (most probable placement; 50 games per evaluation)",
+            "arm_episodic": "success ratio of the deterministic policy (tanh of the mean action; 10 episodes per evaluation)",
+            "arm_continuing": "paths per episode of the deterministic policy (10 episodes per evaluation, capped)"}[task]
+    lines = [f"Evaluation: {what}, averaged over the evaluations in each run's last {EVAL_LAST:.0%} of env steps. "
+             "Mean [95% bootstrap CI over seeds]; ± is the CI's half-width as a share of the mean, with the seeds "
+             "that would bring it to 20% (1.96 sd / √n, from these seeds' spread) where it is above.", "",
+             "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
+    scores = {}
+    for setting in sorted(evals, key=setting_order):
+        scores[setting] = [eval_score(*evals[setting][seed]) for seed in sorted(evals[setting])]
+        values = np.asarray(scores[setting])
+        if len(values) > 1:
+            low, high = bootstrap_ci(values)
+            share = (high - low) / 2 / values.mean() if values.mean() > 0 else math.inf
+            need = seeds_for_precision(values)
+            spread = f"{share:.0%}" + (f" (20% needs {need} seeds)" if share > 0.2 else "")
+            cell = f"{values.mean():.4g} [{low:.4g}, {high:.4g}]"
+        else:
+            spread, cell = "–", f"{values.mean():.4g}"
+        lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {cell} | {spread} | {per_seed(values)} |")
+    fixed = [k for k in scores if k.startswith("fixed")]
+    adaptive = next((k for k in ("adaptive", "adaptive_td") if k in scores), None)
+    if fixed and adaptive and min(len(scores[adaptive]), *(len(scores[k]) for k in fixed)) > 1:
+        best = max(fixed, key=lambda k: np.mean(scores[k]))
+        low, high = difference_ci(scores[adaptive], scores[best])
+        diff = np.mean(scores[adaptive]) - np.mean(scores[best])
+        verdict = "adaptive higher" if low > 0 else "adaptive lower" if high < 0 else "no difference resolved"
+        lines += ["", f"Adaptive − the best fixed γ ({label(best)}): **{diff:+.4g}** [95% CI {low:+.4g}, {high:+.4g}] "
+                  f"({verdict}; bootstrap over seeds, each setting resampled on its own)."]
+    return "\n".join(lines) + "\n"
 
 
 def gamma_figure(task, runs, out):
@@ -388,9 +487,9 @@ def table(task, runs, finals, unfinished, critics):
             ours = f"{summarize(success)} | {per_seed(success)} | {per_seed(g1)}"
         else:
             key = "lines" if task == "tetris" else "paths"
-            ep = [runs[setting][s][0][key] for s in seeds]
-            maxima = [e.max() for e in ep]
-            averages = [e[-max(1, int(np.ceil(LAST_FRACTION * len(e)))):].mean() for e in ep]
+            ep = [runs[setting][s][0] for s in seeds]
+            maxima = [e.get(key + "_max", e[key]).max() for e in ep]
+            averages = [weighted_tail_mean(e[key], e["weight"], LAST_FRACTION) for e in ep]
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
@@ -600,6 +699,8 @@ def main(argv=None):
             curve_figure(task, runs, args.out, episode_axis=True)
         finals = gamma_figure(task, runs, args.out)
         tables.append(table(task, runs, finals, unfinished, critics))
+        if evals:
+            tables.append(eval_table(task, evals))
         for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
             print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     groups = coin_flip_groups(args.data)
@@ -611,6 +712,8 @@ def main(argv=None):
     (args.out / "tables.md").write_text("\n".join(tables))
     print(f"wrote figures and tables.md under {args.out}")
     tetris_search.main(["--data", str(args.data / "tetris_search"), "--out", str(args.out)])
+    import pilot  # this folder; imported here because it reads runs with this module's helpers
+    pilot.main(["--data", str(args.data), "--out", str(args.out)])
 
 
 if __name__ == "__main__":

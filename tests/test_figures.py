@@ -2,6 +2,7 @@
 own column lists, from real tiny runs of both agents, and the toy examples' closed forms."""
 import csv
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -27,6 +28,7 @@ def write_csv(path, columns, rows):
 
 
 def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
+    """A run folder of fake logs: episodes every 10 steps, updates every 100 (the first at step 100)."""
     run = folder / task / f"Env-v0__{mode}__s{seed}"
     run.mkdir(parents=True)
     agent = AGENT[task]
@@ -51,7 +53,7 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
             g1 = g2 = min(1 - 0.98 * (1 - g1), 0.99)
         else:
             g1 = g2 = fixed
-        ups.append({"global_step": 100 * u, "update": u, "gamma1": g1, "gamma2": g2, "sigma": 1.0, "delta": 0.5,
+        ups.append({"global_step": 100 * (u + 1), "update": u + 1, "gamma1": g1, "gamma2": g2, "sigma": 1.0, "delta": 0.5,
                     "adv1_mean": 0.1 if mode == "adaptive" else "", "adv2_mean": 0.2 if mode == "adaptive" else "",
                     "sps": 1000})
     write_csv(run / "updates.csv", agent.UPDATE_COLUMNS, ups)
@@ -104,7 +106,8 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
         assert (out / fig.replace(".png", "_eval.png")).stat().st_size > 1000, fig  # their evals.csv
     tables = (out / "tables.md").read_text()
     assert "| adaptive (1 seed) |" in tables  # Tetris
-    assert tables.count("| γ = 0.9 (1 seed) |") == 2  # both arm tasks
+    assert tables.count("| γ = 0.9 (1 seed) |") == 4  # both arm tasks, training and eval tables
+    assert tables.count("Evaluation: ") == 3
     assert "unfinished" not in tables
 
 
@@ -204,3 +207,62 @@ def test_make_figures_refuses_a_setting_whose_seeds_ran_differently(tmp_path, ca
     message = str(e.value)
     assert message.startswith("make_figures.py: error: tetris, γ = 0.9: seeds 1 and 2") and "\n" not in message
     assert all(w in message for w in words)
+
+
+def test_a_compact_run_gives_the_same_curve_and_table_as_its_whole_log(tmp_path):
+    """make_figures reads a compact Tetris run (train.csv, figures/compact.py) as its games: weighted by
+    each block's games, the step-binned curve and the maximum are those of the whole log."""
+    import compact
+    fake_run(tmp_path / "whole", "tetris", "fixed0.9", 1, np.random.default_rng(0), episodes=400, updates=40)
+    run = tmp_path / "whole" / "tetris" / "Env-v0__fixed0.9__s1"
+    compact.compact_run(run, tmp_path / "compact" / "tetris" / run.name, every=4)
+    whole, compacted = mf.read_training(run), mf.read_training(tmp_path / "compact" / "tetris" / run.name)
+    assert compacted["weight"].sum() == len(whole["lines"]) and (compacted["weight"] > 1).all()
+    edges = np.r_[0, np.arange(1, 11) * 400 + 1]  # bins on block boundaries: a block's games are <= its last step
+    assert np.allclose(mf.binned_by_step(whole["global_step"], whole["lines"], edges),
+                       mf.binned_by_step(compacted["global_step"], compacted["lines"], edges, compacted["weight"]))
+    assert compacted["lines_max"].max() == whole["lines"].max()
+    assert mf.weighted_tail_mean(whole["lines"], whole["weight"], 0.1) == whole["lines"][-40:].mean()
+    assert mf.weighted_tail_mean(np.arange(5.0), np.ones(5), 0.1) == 4.0  # at least one episode
+    values, games = np.array([1.0, 2.0, 10.0]), np.array([50.0, 30.0, 20.0])  # the last blocks covering the fraction
+    assert mf.weighted_tail_mean(values, games, 0.2) == 10.0
+    assert mf.weighted_tail_mean(values, games, 0.25) == pytest.approx((2 * 30 + 10 * 20) / 50)
+
+
+def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma():
+    steps = np.arange(1, 11) * 100.0
+    assert mf.eval_score(steps, np.arange(10.0)) == 8.5  # evaluations at 900 and 1000: the last 20% of the steps
+    evals = {"adaptive": {s: (steps, np.full(10, 10.0 + s)) for s in range(1, 6)},
+             "fixed0.9": {s: (steps, np.full(10, 5.0 + s)) for s in range(1, 6)},
+             "fixed0.5": {s: (steps, np.full(10, 1.0 + 0.1 * s)) for s in range(1, 6)}}
+    table = mf.eval_table("tetris", evals)
+    assert "| adaptive (5 seeds) | 13 [" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
+    assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table
+    assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
+    low, high = mf.difference_ci([1.0, 2, 3], [1.0, 2, 3])
+    assert low < 0 < high
+    assert mf.seeds_for_precision([9.0, 10, 11]) == 3  # sd 1, mean 10: 1.96 / 2 < 1, the seeds there are
+    assert mf.seeds_for_precision([5.0, 10, 15]) == math.ceil((1.96 * 5 / 2) ** 2)
+
+
+def test_pilot_flatness_and_its_table(tmp_path):
+    import pilot
+    steps = np.arange(1, 61) * 5000.0
+    line = 2.0 + steps / 1e5
+    # a line: rise over the last 20% of 300k = slope x 60k over the mean of the window's points
+    window = np.concatenate([[240_000.0], steps[steps > 240_000]])
+    assert pilot.rise(steps, line, 300_000) == pytest.approx(0.6 / (2.0 + window.mean() / 1e5))
+    saturating = 10 * (1 - np.exp(-steps / 30_000))
+    flat = pilot.flat_from(steps, saturating, 60_000)
+    assert 60_000 <= flat <= 150_000 and pilot.rise(steps, saturating, flat) < pilot.FLAT
+    assert pilot.rise(steps, saturating, flat - 5000) >= pilot.FLAT or flat == 60_000
+    assert pilot.flat_from(steps, steps / 1e4, 60_000) is None  # through 0: rises 22% of its mean in every last 20%
+    run = tmp_path / "pilot_arm_continuing" / "run"
+    run.mkdir(parents=True)
+    (run / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.75", "seed": 1}))
+    write_csv(run / "evals.csv", sac_adg.EVAL_COLUMNS,
+              [{"global_step": int(s), "episode": 0, "paths": v, "train_cpu_s": s / 200} for s, v in zip(steps, saturating)])
+    pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
+    table = (tmp_path / "pilot.md").read_text()
+    assert "| γ = 0.75 | " in table and f"Every run flat from **{pilot.budget_label(flat)}**" in table
+    assert (tmp_path / "fig_pilot.png").stat().st_size > 1000

@@ -71,3 +71,22 @@ def test_logs_reach_the_data_folder_only_through_collect(tmp_path, capsys):
     assert {p.name: p.read_bytes() for p in target.iterdir()} == before
     grid.main([*base, "--collect", "--force"])
     assert json.loads((target / "args.json").read_text())["total_steps"] == 16384
+
+
+def test_collect_compacts_a_tetris_grid_even_unfinished(tmp_path, restore_torch_settings):
+    """A grid with compact=True (the Tetris grids) commits train.csv, every game counted once, and no
+    episodes.csv.gz; it also does so for a run stopped before its end (no final.json yet)."""
+    import csv
+    assert grid.GRIDS["tetris"].get("compact") and grid.GRIDS["pilot_tetris"].get("compact")
+    run_dir, cmd = grid.plan("pilot_tetris", [1], 2048, tmp_path / "runs")[0]
+    run(cmd + TINY, run_dir)
+    (run_dir / "final.json").unlink()
+    target = tmp_path / "data" / "pilot_tetris" / run_dir.name
+    target.mkdir(parents=True)
+    (target / "episodes.csv.gz").write_bytes(b"stale")  # an earlier whole-log collect of the same run
+    grid.collect(run_dir, target, compact_logs=True)
+    assert sorted(p.name for p in target.iterdir()) == ["args.json", "evals.csv", "train.csv", "updates.csv.gz"]
+    games = list(csv.DictReader(open(run_dir / "episodes.csv")))
+    blocks = list(csv.DictReader(open(target / "train.csv")))
+    assert sum(int(b["games"]) for b in blocks) == len(games) > 0
+    assert (target / "evals.csv").read_bytes() == (run_dir / "evals.csv").read_bytes()

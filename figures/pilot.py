@@ -1,0 +1,147 @@
+"""The pilot that chose each grid's budget: eval score against budget, and where the curves flatten.
+
+    python figures/pilot.py [--data figures/data] [--out figures]
+
+Reads the pilot runs under `DATA/pilot_<task>/` (grid.py's pilot tasks: one seed of adaptive, the
+best and the worst fixed γ of the earlier tables, run 5-10x the earlier grids' budgets with
+evaluations along the way) and writes `pilot.md` and `fig_pilot.png`.
+
+A budget B is *flat* for a run when its evaluation curve rose by less than 10% of its mean over
+the last 20% of B: the least-squares line through the evaluations in (0.8 B, B], plus the curve
+interpolated at 0.8 B, rises by less than 0.1 x their mean over 0.2 B. A grid's budget is the
+smallest evaluation step, from the earlier budget on, at which every run of its pilot is flat.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import make_figures as mf  # noqa: E402  (this folder: evals.csv reading, labels, colours)
+
+HERE = Path(__file__).resolve().parent
+FLAT, WINDOW = 0.10, 0.2
+# pilot folder: (the task whose measure it uses, its title, the earlier grid's budget)
+PILOTS = {
+    "pilot_tetris": ("tetris", "Tetris, greedy lines per game", 3_000_000),
+    "pilot_arm_episodic": ("arm_episodic", "Episodic arm, success ratio", 60_000),
+    "pilot_arm_wide_goals": ("arm_episodic", "Episodic arm, goals anywhere, success ratio", 60_000),
+    "pilot_arm_continuing": ("arm_continuing", "Continuing arm, paths per episode", 60_000),
+}
+MULTIPLES = (1, 2, 3, 5, 10)  # the table's budgets, in units of the earlier grid's
+
+
+def rise(steps, means, budget):
+    """Rise of a run's eval curve over the last 20% of `budget`, as a share of its mean there (None if
+    the run has no evaluation past 0.8 budget)."""
+    start = (1 - WINDOW) * budget
+    inside = (steps > start) & (steps <= budget)
+    if not inside.any() or steps[0] > start:
+        return None
+    x = np.concatenate([[start], steps[inside]])
+    y = np.concatenate([[np.interp(start, steps, means)], means[inside]])
+    slope = np.polyfit(x, y, 1)[0]
+    mean = y.mean()
+    return slope * (budget - start) / mean if mean > 0 else np.inf
+
+
+def flat_from(steps, means, earliest):
+    """The smallest evaluation step >= earliest at which the curve is flat, or None."""
+    for budget in steps[steps >= earliest]:
+        r = rise(steps, means, budget)
+        if r is not None and r < FLAT:
+            return int(budget)
+    return None
+
+
+def cost_per_step(run):
+    """Training CPU-seconds per env step, from the last evaluation's train_cpu_s (evaluations excluded)."""
+    rows = mf.read_csv(run / "evals.csv")
+    return float(rows["train_cpu_s"][-1] / rows["global_step"][-1])
+
+
+def load_pilot(folder, task):
+    """[(setting name, steps, eval means, CPU-s per step, steps run)] for the runs under folder."""
+    found = []
+    for run in sorted(p for p in folder.iterdir() if (p / "evals.csv").exists()) if folder.is_dir() else []:
+        args = json.loads((run / "args.json").read_text())
+        setting, _ = mf.run_setting(args)
+        name = mf.label(setting) + (", goals anywhere" if "max_goal_distance" in args.get("env_kwargs", "") else "")
+        steps, means = mf.run_evals(run, task)
+        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1])))
+    return found
+
+
+def budget_label(steps):
+    return f"{steps / 1e6:g}M" if steps >= 1e6 else f"{steps / 1e3:g}k"
+
+
+def pilot_table(pilot, runs, earlier):
+    task, title, _ = PILOTS[pilot]
+    budgets = [m * earlier for m in MULTIPLES]
+    lines = [f"### {title} (`{pilot}`, seed 1)", "",
+             "Eval score if the run had stopped at each budget (mean of its evaluations in the last 20% of it), "
+             "and in brackets the curve's rise over that last 20%, as a share of its mean. "
+             f"Budgets in units of the earlier grid's {budget_label(earlier)}.", "",
+             "| run | " + " | ".join(f"{m}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
+             + " | ran to | flat from | CPU-min per " + budget_label(earlier) + " |",
+             "|---|" + "---|" * (len(budgets) + 3)]
+    for _, name, steps, means, cost, ran in runs:
+        cells = []
+        for b in budgets:
+            r = rise(steps, means, b) if b <= ran else None
+            cells.append("–" if r is None else f"{mf.eval_score(steps[steps <= b], means[steps <= b]):.3g} ({r:+.0%})")
+        flat = flat_from(steps, means, earlier)
+        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(ran)} | "
+                     f"{budget_label(flat) if flat else 'not within the run'} | {cost * earlier / 60:.1f} |")
+    flats = [flat_from(s, m, earlier) for _, _, s, m, _, _ in runs]
+    verdict = (f"Every run flat from **{budget_label(max(flats))}**." if all(flats) and flats
+               else "Not every run flattened within the pilot.")
+    return "\n".join(lines + ["", verdict]) + "\n"
+
+
+def pilot_figure(pilots, out):
+    fig, axes = plt.subplots(1, len(pilots), figsize=(4.2 * len(pilots), 3.4), squeeze=False)
+    for ax, (pilot, runs) in zip(axes[0], pilots.items()):
+        task, title, earlier = PILOTS[pilot]
+        settings = [r[0] for r in runs]
+        for setting, name, steps, means, _, _ in runs:
+            ax.plot(steps, means, color=mf.color(setting, settings), lw=1, marker=".", ms=3, label=name)
+        for m in (1, 3):
+            ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
+        ax.set(title=title, xlabel="env steps (dotted: earlier budget, dashed: 3x)")
+        ax.title.set_fontsize(9)
+        ax.legend(fontsize=7)
+    fig.suptitle("Pilot: evaluation episodes along one seed per setting (no smoothing)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "fig_pilot.png", dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="folder holding the pilot_<task> folders")
+    parser.add_argument("--out", type=Path, default=HERE, help="where pilot.md and fig_pilot.png go")
+    args = parser.parse_args(argv)
+    pilots = {p: load_pilot(args.data / p, PILOTS[p][0]) for p in PILOTS}
+    pilots = {p: runs for p, runs in pilots.items() if runs}
+    if not pilots:
+        print(f"pilot: no runs under {args.data}/pilot_*, skipped")
+        return
+    parts = ["# The pilot: eval score against budget", "",
+             "Made by `python figures/pilot.py` (also run by make_figures.py) from `figures/data/pilot_*/`. "
+             f"Flat: the eval curve rose by less than {FLAT:.0%} of its mean over the last {WINDOW:.0%} of the budget "
+             "(least-squares line). CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
+    parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
+    (args.out / "pilot.md").write_text("\n".join(parts))
+    pilot_figure(pilots, args.out)
+    print(f"pilot: {sum(map(len, pilots.values()))} runs -> pilot.md, fig_pilot.png")
+
+
+if __name__ == "__main__":
+    main()
