@@ -85,7 +85,7 @@ def rel(path):
     return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
-def plan(task, seeds, total_steps, runs_root):
+def plan(task, seeds, total_steps, runs_root, device="cpu"):
     """One (run folder, command) per setting and seed; commands run from the repository root."""
     grid = GRIDS[task]
     runs = []
@@ -96,6 +96,8 @@ def plan(task, seeds, total_steps, runs_root):
                 cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
                        "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
                        "--run-dir", rel(runs_root / task / name), "--torch-threads", "1", "--no-progress", *extra]
+                if device != "cpu":  # a device does not make another run (FREE): the same folders, resumable
+                    cmd += ["--device", device]
                 runs.append((runs_root / task / name, cmd))
     return runs
 
@@ -185,6 +187,7 @@ def main(argv=None):
     parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: the task's)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
     parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="the agents' --device")
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
                         help="copy the logs of every run so far (finished or not) to figures/data/TASK, run nothing")
@@ -201,7 +204,7 @@ def main(argv=None):
 def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
-    runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root)
+    runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device)
     if args.collect:
         present = [run_dir for run_dir, _ in runs if run_dir.exists()]
         for run_dir in present:  # every check before any copy: all or nothing

@@ -90,3 +90,10 @@ def test_collect_compacts_a_tetris_grid_even_unfinished(tmp_path, restore_torch_
     blocks = list(csv.DictReader(open(target / "train.csv")))
     assert sum(int(b["games"]) for b in blocks) == len(games) > 0
     assert (target / "evals.csv").read_bytes() == (run_dir / "evals.csv").read_bytes()
+
+
+def test_device_reaches_the_commands_without_making_other_runs(tmp_path):
+    (cpu_dir, cpu_cmd), = grid.plan("tetris_adaptive", [1], 1024, tmp_path)
+    (gpu_dir, gpu_cmd), = grid.plan("tetris_adaptive", [1], 1024, tmp_path, device="cuda")
+    assert gpu_dir == cpu_dir and gpu_cmd == cpu_cmd + ["--device", "cuda"] and "--device" not in cpu_cmd
+    assert "device" in grid.FREE  # a run started on cpu may be resumed on cuda, and the other way round
