@@ -568,11 +568,13 @@ def coin_flip_test(run):
 
 def coin_flip_groups(data):
     """(title, task, rows) for every group of adaptive runs the committed logs hold."""
-    groups = [("Tetris, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
-              ("Tetris, T-step critics (mc)", "tetris", "tetris"),
+    groups = [("Tetris", "tetris", "tetris"), ("Episodic arm", "arm_episodic", "arm_episodic"),
+              ("Continuing arm", "arm_continuing", "arm_continuing"),  # the grids; then the earlier runs
+              ("Tetris, earlier learner, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
+              ("Tetris, earlier learner, T-step critics (mc)", "tetris", "earlier/tetris"),
               ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
-              ("Episodic arm (earlier δ)", "arm_episodic", "arm_episodic"),
-              ("Continuing arm (earlier δ)", "arm_continuing", "arm_continuing"),
+              ("Episodic arm (earlier δ)", "arm_episodic", "earlier/arm_episodic"),
+              ("Continuing arm (earlier δ)", "arm_continuing", "earlier/arm_continuing"),
               ("Episodic arm, the paper's δ (sac_delta)", "arm", "sac_delta/episodic"),
               ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
     return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
@@ -580,7 +582,8 @@ def coin_flip_groups(data):
 
 
 def coin_flip_figure(groups, out):
-    main = [g for g in groups if g[1] in PAPER_MEETING and "sweep" not in g[0]]  # the grids, one panel each
+    main = [next(g for g in groups if g[1] == task and "sweep" not in g[0]) for task in PAPER_MEETING
+            if any(g[1] == task for g in groups)]  # one panel per task: its grid, else its earlier runs
     fig, axes = plt.subplots(1, len(main), figsize=(3.2 * len(main), 3.2), squeeze=False, sharey=False)
     for ax, (title, task, rows) in zip(axes[0], main):
         rows = [r for r in rows if r["null"] is not None]
@@ -667,6 +670,34 @@ def delta_table(folder):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
+def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
+    """One task's figures (measure, evals, gamma) from the runs under `folder` into `out`, and its tables
+    as text ('' if it has no runs). td_adaptive: the earlier Tetris grid's folder of Eq. 17 adaptive
+    runs, drawn beside its T-step (mc) adaptive row."""
+    runs, unfinished, critics = load_task(folder)
+    if td_adaptive is not None:
+        td = load_task(td_adaptive)
+        if "adaptive" in td[0]:
+            for ours, theirs in zip((runs, unfinished, critics), td):  # runs, unfinished, critic targets
+                if "adaptive" in ours:
+                    ours["adaptive_mc"] = ours.pop("adaptive")
+                ours["adaptive_td"] = theirs["adaptive"]
+    if not runs:
+        print(f"{task}: no runs under {folder}, skipped")
+        return ""
+    out.mkdir(parents=True, exist_ok=True)
+    curve_figure(task, runs, out)
+    evals = load_evals(folder, task)
+    if evals:
+        eval_figure(task, evals, out)
+    if episode_axis:
+        curve_figure(task, runs, out, episode_axis=True)
+    finals = gamma_figure(task, runs, out)
+    for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
+        print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
+    return table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals) if evals else "")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Make the paper's figures and tables from committed run logs.")
     parser.add_argument("--data", type=Path, default=HERE / "data", help="folder with one sub-folder per task")
@@ -679,30 +710,14 @@ def main(argv=None):
     print(f"toy examples: crossover γ = {crossover_gamma():.6f} (closed form {(5 ** 0.5 - 1) / 2:.6f})")
     tables = ["# Tables 2-4: ours beside the paper's", "",
               "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
-    for task in TASKS:
-        runs, unfinished, critics = load_task(args.data / task)
-        if task == "tetris":  # the adaptive row again with Eq. 17 critics; the committed grid used T-step ones
-            td = load_task(args.data / "tetris_adaptive")
-            if "adaptive" in td[0]:
-                for ours, theirs in zip((runs, unfinished, critics), td):  # runs, unfinished, critic targets
-                    if "adaptive" in ours:
-                        ours["adaptive_mc"] = ours.pop("adaptive")
-                    ours["adaptive_td"] = theirs["adaptive"]
-        if not runs:
-            print(f"{task}: no runs under {args.data / task}, skipped")
-            continue
-        curve_figure(task, runs, args.out)
-        evals = load_evals(args.data / task, task)
-        if evals:
-            eval_figure(task, evals, args.out)
-        if args.episode_axis:
-            curve_figure(task, runs, args.out, episode_axis=True)
-        finals = gamma_figure(task, runs, args.out)
-        tables.append(table(task, runs, finals, unfinished, critics))
-        if evals:
-            tables.append(eval_table(task, evals))
-        for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
-            print(f"{task} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
+    tables += [grid_outputs(task, args.data / task, args.out, args.episode_axis) for task in TASKS]
+    earlier = [grid_outputs(task, args.data / "earlier" / task, args.out / "earlier", args.episode_axis,
+                            args.data / "tetris_adaptive" if task == "tetris" else None) for task in TASKS]
+    if any(earlier):  # the grids of the code before issues 12-13, kept as their record
+        (args.out / "earlier" / "tables.md").write_text("\n".join(
+            ["# Tables 2-4 of the earlier grids", "", "Made by `python figures/make_figures.py` from "
+             "`figures/data/earlier/`: the grids of the code before the Tetris learner search (the tanh MLP "
+             "learner) and before SAC's δ of issue 11, at 3M placements and 60k steps.", "", *earlier]))
     groups = coin_flip_groups(args.data)
     if groups:
         coin_flip_figure(groups, args.out)
