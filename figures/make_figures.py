@@ -386,6 +386,11 @@ def seeds_for_precision(values, target=0.2):
     return math.inf if mean <= 0 else max(len(values), math.ceil((1.96 * sd / (target * mean)) ** 2))
 
 
+def eval_scores(evals):
+    """{setting: [eval score of each seed, in seed order]}."""
+    return {setting: [eval_score(*by_seed[seed]) for seed in sorted(by_seed)] for setting, by_seed in evals.items()}
+
+
 def eval_table(task, evals):
     """The task's eval scores per setting: mean [95% CI over seeds], the CI half-width as a share of the
     mean (and the seeds that would bring it to 20% where it is more), each seed; then adaptive minus the
@@ -397,9 +402,8 @@ def eval_table(task, evals):
              "Mean [95% bootstrap CI over seeds]; ± is the CI's half-width as a share of the mean, with the seeds "
              "that would bring it to 20% (1.96 sd / √n, from these seeds' spread) where it is above.", "",
              "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
-    scores = {}
+    scores = eval_scores(evals)
     for setting in sorted(evals, key=setting_order):
-        scores[setting] = [eval_score(*evals[setting][seed]) for seed in sorted(evals[setting])]
         values = np.asarray(scores[setting])
         if len(values) > 1:
             low, high = bootstrap_ci(values)
@@ -670,10 +674,63 @@ def delta_table(folder):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
+def fmt_ci(values):
+    low, high = bootstrap_ci(values)
+    return f"{np.mean(values):.3g} [{low:.3g}, {high:.3g}]"
+
+
+def claims_table(results):
+    """The paper's claims, each checked on the eval scores of the grids: results {task: (eval scores
+    {setting: per seed}, final gamma1 {setting: {seed: g}})}. 'holds' or 'fails' only where the 95%
+    bootstrap CI of the difference excludes 0; otherwise 'not resolved'."""
+    lines = ["### The paper's claims, checked on the eval scores", "",
+             "Eval score: each run's mean over the evaluations in its last 20% of steps; differences with a 95% "
+             "bootstrap CI over seeds (each setting resampled on its own).", "",
+             "| claim | task | measured | verdict |", "|---|---|---|---|"]
+    names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+    for task, (scores, finals) in results.items():
+        fixed = {k: v for k, v in scores.items() if k.startswith("fixed")}
+        if "adaptive" not in scores or len(fixed) < 2 or min(map(len, scores.values())) < 2:
+            continue
+        best = max(fixed, key=lambda k: np.mean(fixed[k]))
+        diff = np.mean(scores["adaptive"]) - np.mean(fixed[best])
+        low, high = difference_ci(scores["adaptive"], fixed[best])
+        measured = f"adaptive {fmt_ci(scores['adaptive'])}; best fixed {label(best)} {fmt_ci(fixed[best])}; " \
+                   f"difference {diff:+.3g} [{low:+.3g}, {high:+.3g}]"
+        if task == "arm_episodic":
+            near = max(abs(low), abs(high)) <= 0.1 * np.mean(fixed[best])
+            verdict = ("holds: the CI lies within ±10% of the best's score" if near else
+                       "fails: adaptive is below the best" if high < 0 else "not resolved: the CI reaches past ±10%")
+            lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | {verdict} |")
+        else:
+            verdict = "holds" if low > 0 else "fails: adaptive is below the best" if high < 0 else "not resolved"
+            lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | {verdict} |")
+        met = np.array(list(finals["adaptive"].values()))
+        gammas = sorted(float(k[5:]) for k in fixed)
+        nearest = min(gammas, key=lambda g: abs(g - met.mean()))
+        ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
+        verdict = ("holds: the nearest fixed γ is the best" if nearest == float(best[5:]) else
+                   f"fails: the nearest fixed γ ({nearest:g}) ranks {ranked.index(f'fixed{nearest!r}') + 1} of {len(fixed)}")
+        lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_ci(met)}; best fixed "
+                     f"{label(best)}; fixed γ by score: {', '.join(k[5:] for k in ranked)} | {verdict} |")
+        if task == "arm_continuing" and "fixed0.99" in fixed:
+            others = [k for k in scores if k != "fixed0.99"]
+            worst = min(others, key=lambda k: np.mean(scores[k]))
+            low, high = difference_ci(scores[worst], fixed["fixed0.99"])
+            lowest = np.mean(fixed["fixed0.99"]) < np.mean(scores[worst])
+            verdict = ("holds" if low > 0 else "not resolved: lowest mean, CI includes 0" if lowest
+                       else "fails" if high < 0 else f"not resolved: {label(worst)} has the lowest mean")
+            lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 {fmt_ci(fixed['fixed0.99'])}; the next lowest, "
+                         f"{label(worst)}, {fmt_ci(scores[worst])}; difference {np.mean(scores[worst]) - np.mean(fixed['fixed0.99']):+.3g} "
+                         f"[{low:+.3g}, {high:+.3g}] | {verdict} |")
+    return "\n".join(lines) + "\n" if len(lines) > 6 else ""
+
+
 def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
-    """One task's figures (measure, evals, gamma) from the runs under `folder` into `out`, and its tables
-    as text ('' if it has no runs). td_adaptive: the earlier Tetris grid's folder of Eq. 17 adaptive
-    runs, drawn beside its T-step (mc) adaptive row."""
+    """One task's figures (measure, evals, gamma) from the runs under `folder` into `out`; returns its
+    tables as text ('' if it has no runs) and (eval scores, final gamma1) for the claims table.
+    td_adaptive: the earlier Tetris grid's folder of Eq. 17 adaptive runs, drawn beside its T-step
+    (mc) adaptive row."""
     runs, unfinished, critics = load_task(folder)
     if td_adaptive is not None:
         td = load_task(td_adaptive)
@@ -684,7 +741,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
                 ours["adaptive_td"] = theirs["adaptive"]
     if not runs:
         print(f"{task}: no runs under {folder}, skipped")
-        return ""
+        return "", None
     out.mkdir(parents=True, exist_ok=True)
     curve_figure(task, runs, out)
     evals = load_evals(folder, task)
@@ -695,7 +752,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     finals = gamma_figure(task, runs, out)
     for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
-    return table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals) if evals else "")
+    text = table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals) if evals else "")
+    return text, (eval_scores(evals), finals) if evals else None
 
 
 def main(argv=None):
@@ -710,9 +768,13 @@ def main(argv=None):
     print(f"toy examples: crossover γ = {crossover_gamma():.6f} (closed form {(5 ** 0.5 - 1) / 2:.6f})")
     tables = ["# Tables 2-4: ours beside the paper's", "",
               "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
-    tables += [grid_outputs(task, args.data / task, args.out, args.episode_axis) for task in TASKS]
+    results = {}
+    for task in TASKS:
+        text, results[task] = grid_outputs(task, args.data / task, args.out, args.episode_axis)
+        tables.append(text)
+    tables.append(claims_table({task: found for task, found in results.items() if found}))
     earlier = [grid_outputs(task, args.data / "earlier" / task, args.out / "earlier", args.episode_axis,
-                            args.data / "tetris_adaptive" if task == "tetris" else None) for task in TASKS]
+                            args.data / "tetris_adaptive" if task == "tetris" else None)[0] for task in TASKS]
     if any(earlier):  # the grids of the code before issues 12-13, kept as their record
         (args.out / "earlier" / "tables.md").write_text("\n".join(
             ["# Tables 2-4 of the earlier grids", "", "Made by `python figures/make_figures.py` from "
