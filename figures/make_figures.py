@@ -771,8 +771,8 @@ def main(argv=None):
     results = {}
     for task in TASKS:
         text, results[task] = grid_outputs(task, args.data / task, args.out, args.episode_axis)
-        tables.append(text)
-    tables.append(claims_table({task: found for task, found in results.items() if found}))
+        tables += [text] if text else []
+    tables += [claims_table({task: found for task, found in results.items() if found})]
     earlier = [grid_outputs(task, args.data / "earlier" / task, args.out / "earlier", args.episode_axis,
                             args.data / "tetris_adaptive" if task == "tetris" else None)[0] for task in TASKS]
     if any(earlier):  # the grids of the code before issues 12-13, kept as their record
@@ -784,9 +784,8 @@ def main(argv=None):
     if groups:
         coin_flip_figure(groups, args.out)
         tables.append(coin_flip_table(groups))
-    tables.append(csweep_table(args.data))
-    tables.append(delta_table(args.data / "sac_delta"))
-    (args.out / "tables.md").write_text("\n".join(tables))
+    tables += [csweep_table(args.data), delta_table(args.data / "sac_delta")]
+    (args.out / "tables.md").write_text("\n".join(t for t in tables if t))
     print(f"wrote figures and tables.md under {args.out}")
     tetris_search.main(["--data", str(args.data / "tetris_search"), "--out", str(args.out)])
     import pilot  # this folder; imported here because it reads runs with this module's helpers

@@ -6,10 +6,13 @@ Reads the pilot runs under `DATA/pilot_<task>/` (grid.py's pilot tasks: one seed
 best and the worst fixed γ of the earlier tables, run 5-10x the earlier grids' budgets with
 evaluations along the way) and writes `pilot.md` and `fig_pilot.png`.
 
-A budget B is *flat* for a run when its evaluation curve rose by less than 10% of its mean over
-the last 20% of B: the least-squares line through the evaluations in (0.8 B, B], plus the curve
-interpolated at 0.8 B, rises by less than 0.1 x their mean over 0.2 B. A grid's budget is the
-smallest evaluation step, from the earlier budget on, at which every run of its pilot is flat.
+The measure is the tables' eval score: S(B), the mean of a run's evaluations in (0.8 B, B], what
+the tables would report had the run stopped at B. A run is *flat* at B when the last 20% of the
+run moved it by less than 10%: rise(B) = (S(B) - S(0.8 B)) / S(B) < 0.1. One seed's evaluations
+are noisy (10 episodes each on the arm), so the budgets checked are multiples of the earlier grid's
+(1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from* B when it is
+flat at B and at every larger multiple it reached. A grid's budget is the smallest multiple from
+which every run of its pilot is flat.
 """
 
 import argparse
@@ -33,29 +36,31 @@ PILOTS = {
     "pilot_arm_wide_goals": ("arm_episodic", "Episodic arm, goals anywhere, success ratio", 60_000),
     "pilot_arm_continuing": ("arm_continuing", "Continuing arm, paths per episode", 60_000),
 }
-MULTIPLES = (1, 2, 3, 5, 10)  # the table's budgets, in units of the earlier grid's
+MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)  # the budgets checked, in units of the earlier grid's
+
+
+def score(steps, means, budget):
+    """S(budget): the mean of the evaluations in (0.8 budget, budget]; None if there are none."""
+    inside = (steps > (1 - WINDOW) * budget) & (steps <= budget)
+    return float(means[inside].mean()) if inside.any() else None
 
 
 def rise(steps, means, budget):
-    """Rise of a run's eval curve over the last 20% of `budget`, as a share of its mean there (None if
-    the run has no evaluation past 0.8 budget)."""
-    start = (1 - WINDOW) * budget
-    inside = (steps > start) & (steps <= budget)
-    if not inside.any() or steps[0] > start:
+    """(S(budget) - S(0.8 budget)) / S(budget); None if either window holds no evaluation or the run
+    did not reach budget."""
+    now, before = score(steps, means, budget), score(steps, means, (1 - WINDOW) * budget)
+    if budget > steps[-1] or now is None or before is None:
         return None
-    x = np.concatenate([[start], steps[inside]])
-    y = np.concatenate([[np.interp(start, steps, means)], means[inside]])
-    slope = np.polyfit(x, y, 1)[0]
-    mean = y.mean()
-    return slope * (budget - start) / mean if mean > 0 else np.inf
+    return (now - before) / now if now > 0 else np.inf
 
 
-def flat_from(steps, means, earliest):
-    """The smallest evaluation step >= earliest at which the curve is flat, or None."""
-    for budget in steps[steps >= earliest]:
-        r = rise(steps, means, budget)
-        if r is not None and r < FLAT:
-            return int(budget)
+def flat_from(steps, means, budgets):
+    """The smallest of `budgets` (ascending) from which the run is flat at every budget it reached, or None."""
+    reached = [b for b in budgets if b <= steps[-1]]
+    flat = [rise(steps, means, b) is not None and rise(steps, means, b) < FLAT for b in reached]
+    for i, b in enumerate(reached):
+        if all(flat[i:]):
+            return b
     return None
 
 
@@ -83,25 +88,25 @@ def budget_label(steps):
 
 def pilot_table(pilot, runs, earlier):
     task, title, _ = PILOTS[pilot]
-    budgets = [m * earlier for m in MULTIPLES]
+    ran = max(r[5] for r in runs)
+    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran]
     lines = [f"### {title} (`{pilot}`, seed 1)", "",
-             "Eval score if the run had stopped at each budget (mean of its evaluations in the last 20% of it), "
-             "and in brackets the curve's rise over that last 20%, as a share of its mean. "
+             "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20%. "
              f"Budgets in units of the earlier grid's {budget_label(earlier)}.", "",
-             "| run | " + " | ".join(f"{m}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
-             + " | ran to | flat from | CPU-min per " + budget_label(earlier) + " |",
+             "| run | " + " | ".join(f"{m:g}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
+             + " | ran to | flat from | training CPU-min per " + budget_label(earlier) + " |",
              "|---|" + "---|" * (len(budgets) + 3)]
-    for _, name, steps, means, cost, ran in runs:
+    flats = []
+    for _, name, steps, means, cost, reached in runs:
         cells = []
         for b in budgets:
-            r = rise(steps, means, b) if b <= ran else None
-            cells.append("–" if r is None else f"{mf.eval_score(steps[steps <= b], means[steps <= b]):.3g} ({r:+.0%})")
-        flat = flat_from(steps, means, earlier)
-        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(ran)} | "
-                     f"{budget_label(flat) if flat else 'not within the run'} | {cost * earlier / 60:.1f} |")
-    flats = [flat_from(s, m, earlier) for _, _, s, m, _, _ in runs]
-    verdict = (f"Every run flat from **{budget_label(max(flats))}**." if all(flats) and flats
-               else "Not every run flattened within the pilot.")
+            r = rise(steps, means, b)
+            cells.append("–" if r is None else f"{score(steps, means, b):.3g} ({r:+.0%})")
+        flats.append(flat_from(steps, means, budgets))
+        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | "
+                     f"{budget_label(flats[-1]) if flats[-1] else 'not within the run'} | {cost * earlier / 60:.1f} |")
+    verdict = (f"Every run flat from **{budget_label(max(flats))}**." if all(flats)
+               else "Not every run is flat within the pilot.")
     return "\n".join(lines + ["", verdict]) + "\n"
 
 
@@ -135,8 +140,9 @@ def main(argv=None):
         return
     parts = ["# The pilot: eval score against budget", "",
              "Made by `python figures/pilot.py` (also run by make_figures.py) from `figures/data/pilot_*/`. "
-             f"Flat: the eval curve rose by less than {FLAT:.0%} of its mean over the last {WINDOW:.0%} of the budget "
-             "(least-squares line). CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
+             f"S(B): the mean of a run's evaluations in the last {WINDOW:.0%} of B. Flat at B: rise(B) = "
+             f"(S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and every larger budget the run reached. "
+             "CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
     parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
     (args.out / "pilot.md").write_text("\n".join(parts))
     pilot_figure(pilots, args.out)

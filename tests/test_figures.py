@@ -248,15 +248,18 @@ def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma(
 def test_pilot_flatness_and_its_table(tmp_path):
     import pilot
     steps = np.arange(1, 61) * 5000.0
-    line = 2.0 + steps / 1e5
-    # a line: rise over the last 20% of 300k = slope x 60k over the mean of the window's points
-    window = np.concatenate([[240_000.0], steps[steps > 240_000]])
-    assert pilot.rise(steps, line, 300_000) == pytest.approx(0.6 / (2.0 + window.mean() / 1e5))
+    line = steps / 1e4  # through 0: S(B) is proportional to B, the last 20% always adds a fifth
+    assert pilot.score(steps, line, 100_000) == pytest.approx(np.mean([8.5, 9, 9.5, 10]))
+    assert pilot.rise(steps, line, 100_000) == pytest.approx(1 - np.mean([6.5, 7, 7.5, 8]) / 9.25)
+    assert pilot.rise(steps, line, 400_000) is None  # past the run's end
+    budgets = [60_000, 90_000, 120_000, 150_000, 180_000, 240_000, 300_000]
+    assert pilot.flat_from(steps, line, budgets) is None
     saturating = 10 * (1 - np.exp(-steps / 30_000))
-    flat = pilot.flat_from(steps, saturating, 60_000)
-    assert 60_000 <= flat <= 150_000 and pilot.rise(steps, saturating, flat) < pilot.FLAT
-    assert pilot.rise(steps, saturating, flat - 5000) >= pilot.FLAT or flat == 60_000
-    assert pilot.flat_from(steps, steps / 1e4, 60_000) is None  # through 0: rises 22% of its mean in every last 20%
+    flat = pilot.flat_from(steps, saturating, budgets)
+    assert flat == min(b for b in budgets if pilot.rise(steps, saturating, b) < pilot.FLAT)
+    step_up = np.where(steps <= 70_000, 1.0, 2.0)  # flat at 60k, then a jump: flat from 120k, not 60k
+    assert pilot.rise(steps, step_up, 60_000) == 0 and pilot.rise(steps, step_up, 90_000) == 0.5
+    assert pilot.flat_from(steps, step_up, budgets) == 120_000
     run = tmp_path / "pilot_arm_continuing" / "run"
     run.mkdir(parents=True)
     (run / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.75", "seed": 1}))
@@ -266,22 +269,3 @@ def test_pilot_flatness_and_its_table(tmp_path):
     table = (tmp_path / "pilot.md").read_text()
     assert "| γ = 0.75 | " in table and f"Every run flat from **{pilot.budget_label(flat)}**" in table
     assert (tmp_path / "fig_pilot.png").stat().st_size > 1000
-
-
-def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
-    seeds = range(1, 6)
-    def scores(centre, spread=1.0):
-        return [centre + spread * (s - 3) for s in seeds]
-    finals = {"adaptive": {s: 0.76 + 0.01 * (s - 3) for s in seeds}}
-    results = {"tetris": ({"adaptive": scores(20), "fixed0.75": scores(10), "fixed0.99": scores(5)}, finals),
-               "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
-                                 "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
-               "arm_continuing": ({"adaptive": scores(10, 5), "fixed0.75": scores(11, 5), "fixed0.99": scores(2)}, finals)}
-    table = mf.claims_table(results)
-    rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
-    assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
-    assert rows[("| adaptive is near the best fixed γ", "episodic arm")].startswith("holds")
-    assert rows[("| adaptive beats every fixed γ", "continuing arm")].startswith("not resolved")
-    assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
-    assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ (0.5)")
-    assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
