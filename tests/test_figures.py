@@ -269,3 +269,22 @@ def test_pilot_flatness_and_its_table(tmp_path):
     table = (tmp_path / "pilot.md").read_text()
     assert "| γ = 0.75 | " in table and f"Every run flat from **{pilot.budget_label(flat)}**" in table
     assert (tmp_path / "fig_pilot.png").stat().st_size > 1000
+
+
+def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
+    seeds = range(1, 6)
+    def scores(centre, spread=1.0):
+        return [centre + spread * (s - 3) for s in seeds]
+    finals = {"adaptive": {s: 0.76 + 0.01 * (s - 3) for s in seeds}}
+    results = {"tetris": ({"adaptive": scores(20), "fixed0.75": scores(10), "fixed0.99": scores(5)}, finals),
+               "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
+                                 "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
+               "arm_continuing": ({"adaptive": scores(10, 5), "fixed0.75": scores(11, 5), "fixed0.99": scores(2)}, finals)}
+    table = mf.claims_table(results)
+    rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
+    assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
+    assert rows[("| adaptive is near the best fixed γ", "episodic arm")].startswith("holds")
+    assert rows[("| adaptive beats every fixed γ", "continuing arm")].startswith("not resolved")
+    assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
+    assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ (0.5)")
+    assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
