@@ -17,7 +17,7 @@ import shutil
 import sys
 from pathlib import Path
 
-KEEP = ("args.json", "final.json", "evals.csv")
+KEEP = ("args.json", "final.json", "evals.csv", "process_cpu.csv")  # those a run has
 
 
 def read_csv(path):

@@ -27,6 +27,7 @@ import contextlib
 import gzip
 import json
 import os
+import resource
 import shlex
 import shutil
 import signal
@@ -64,7 +65,7 @@ GRIDS = {
     "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=300_000,
                                  gammas=["adaptive", "0.75", "0.99"]),
 }
-SMALL_FILES = ("args.json", "final.json", "evals.csv")
+SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
 COMPACT_EVERY = 10  # updates per train.csv row of a grid with compact=True
 # what may differ between a run's args.json and the grid's plan without making it another run
@@ -179,6 +180,23 @@ def collect(run_dir, target, compact_logs=False):
                 shutil.copyfileobj(src, dst)
 
 
+def reap(proc, run_dir, started, wait=False):
+    """proc's return code if it ended (None if not; wait: until it ends). An ended run's process CPU
+    time (the children's rusage just before and after this one is reaped: waitpid reaps only it) and
+    wall time go to run_dir/process_cpu.csv, a row per process, so that a run's evaluation share is
+    1 - its last train_cpu_s (evals.csv) / the rows' CPU sum."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    code = proc.wait() if wait else proc.poll()
+    if code is not None:
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+        path = run_dir / "process_cpu.csv"
+        with open(path, "a") as f:
+            f.write(("" if path.exists() and path.stat().st_size else "returncode,cpu_s,wall_s\n")
+                    + f"{code},{cpu:.1f},{time.monotonic() - started:.1f}\n")
+    return code
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.",
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -226,7 +244,7 @@ def run_grid(args, parser):
           f"{budget:,} steps each, {args.jobs} at a time")
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    running, failed = {}, []
+    running, failed, started = {}, [], {}
     def progress():
         return sum(budget if states[d] == "finished" else min(budget, steps_done(d)) for d, _ in runs)
 
@@ -240,11 +258,12 @@ def run_grid(args, parser):
                     shutil.rmtree(run_dir)
                 run_dir.mkdir(parents=True, exist_ok=True)
                 log = open(run_dir / "stdout.log", "a")
+                started[run_dir] = time.monotonic()
                 running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume, stdout=log, stderr=subprocess.STDOUT,
                                                      env=env, cwd=ROOT), log)
             time.sleep(5)
             for run_dir, (proc, log) in list(running.items()):
-                if proc.poll() is not None:
+                if reap(proc, run_dir, started[run_dir]) is not None:
                     log.close()
                     del running[run_dir]
                     states[run_dir] = "finished" if proc.returncode == 0 else "failed"
@@ -257,7 +276,7 @@ def run_grid(args, parser):
         for proc, _ in running.values():
             proc.send_signal(signal.SIGINT)
         for run_dir, (proc, log) in running.items():
-            proc.wait()
+            reap(proc, run_dir, started[run_dir], wait=True)
             log.close()
     bar.close()
     for run_dir in failed:

@@ -386,12 +386,22 @@ def seeds_for_precision(values, target=0.2):
     return math.inf if mean <= 0 else max(len(values), math.ceil((1.96 * sd / (target * mean)) ** 2))
 
 
+def eval_share(run):
+    """The evaluations' share of a finished run's CPU: 1 - its last train_cpu_s (evals.csv) / the CPU of
+    its processes (process_cpu.csv, written by grid.py), start-up and checkpoints counted as training.
+    None without those files."""
+    if not all((run / n).exists() for n in ("final.json", "evals.csv", "process_cpu.csv")):
+        return None
+    train, processes = read_csv(run / "evals.csv")["train_cpu_s"][-1], read_csv(run / "process_cpu.csv")["cpu_s"]
+    return 1 - train / processes.sum()
+
+
 def eval_scores(evals):
     """{setting: [eval score of each seed, in seed order]}."""
     return {setting: [eval_score(*by_seed[seed]) for seed in sorted(by_seed)] for setting, by_seed in evals.items()}
 
 
-def eval_table(task, evals):
+def eval_table(task, evals, shares=()):
     """The task's eval scores per setting: mean [95% CI over seeds], the CI half-width as a share of the
     mean (and the seeds that would bring it to 20% where it is more), each seed; then adaptive minus the
     best fixed gamma with its bootstrap CI."""
@@ -402,6 +412,9 @@ def eval_table(task, evals):
              "Mean [95% bootstrap CI over seeds]; ± is the CI's half-width as a share of the mean, with the seeds "
              "that would bring it to 20% (1.96 sd / √n, from these seeds' spread) where it is above.", "",
              "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
+    if len(shares):
+        lines[0] += (f" Evaluations took {np.median(shares):.1%} of a run's process CPU (median over {len(shares)} "
+                     f"runs; the largest {np.max(shares):.1%}; grid.py's process_cpu.csv against evals.csv's train_cpu_s).")
     scores = eval_scores(evals)
     for setting in sorted(evals, key=setting_order):
         values = np.asarray(scores[setting])
@@ -752,7 +765,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     finals = gamma_figure(task, runs, out)
     for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
-    text = table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals) if evals else "")
+    shares = [x for x in (eval_share(run) for run in sorted(folder.iterdir())) if x is not None]
+    text = table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals, shares) if evals else "")
     return text, (eval_scores(evals), finals) if evals else None
 
 

@@ -78,7 +78,7 @@ def load_pilot(folder, task):
         setting, _ = mf.run_setting(args)
         name = mf.label(setting) + (", goals anywhere" if "max_goal_distance" in args.get("env_kwargs", "") else "")
         steps, means = mf.run_evals(run, task)
-        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1])))
+        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]), mf.eval_share(run)))
     return found
 
 
@@ -89,6 +89,7 @@ def budget_label(steps):
 def pilot_table(pilot, runs, earlier):
     task, title, _ = PILOTS[pilot]
     ran = max(r[5] for r in runs)
+    shares = [r[6] for r in runs if r[6] is not None]
     budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran]
     lines = [f"### {title} (`{pilot}`, seed 1)", "",
              "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20%. "
@@ -97,7 +98,7 @@ def pilot_table(pilot, runs, earlier):
              + " | ran to | flat from | training CPU-min per " + budget_label(earlier) + " |",
              "|---|" + "---|" * (len(budgets) + 3)]
     flats = []
-    for _, name, steps, means, cost, reached in runs:
+    for _, name, steps, means, cost, reached, _ in runs:
         cells = []
         for b in budgets:
             r = rise(steps, means, b)
@@ -107,6 +108,9 @@ def pilot_table(pilot, runs, earlier):
                      f"{budget_label(flats[-1]) if flats[-1] else 'not within the run'} | {cost * earlier / 60:.1f} |")
     verdict = (f"Every run flat from **{budget_label(max(flats))}**." if all(flats)
                else "Not every run is flat within the pilot.")
+    if shares:
+        verdict += (f" Evaluations took {min(shares):.1%}–{max(shares):.1%} of the process CPU of the "
+                    f"{len(shares)} runs grid.py timed (process_cpu.csv).")
     return "\n".join(lines + ["", verdict]) + "\n"
 
 
@@ -115,7 +119,7 @@ def pilot_figure(pilots, out):
     for ax, (pilot, runs) in zip(axes[0], pilots.items()):
         task, title, earlier = PILOTS[pilot]
         settings = [r[0] for r in runs]
-        for setting, name, steps, means, _, _ in runs:
+        for setting, name, steps, means, *_ in runs:
             ax.plot(steps, means, color=mf.color(setting, settings), lw=1, marker=".", ms=3, label=name)
         for m in (1, 3):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)

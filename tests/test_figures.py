@@ -288,3 +288,11 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
     assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ (0.5)")
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
+
+
+def test_eval_share_from_the_grids_process_times(tmp_path):
+    write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
+    assert mf.eval_share(tmp_path) is None  # no final.json, no process_cpu.csv
+    (tmp_path / "final.json").write_text("{}")
+    (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s\n0,40.0,41\n0,60.0,61\n")  # stopped, resumed
+    assert mf.eval_share(tmp_path) == pytest.approx(0.1)

@@ -1,5 +1,6 @@
 """Tests of figures/grid.py: what counts as a finished run, and what --collect may replace."""
 import json
+import time
 import sys
 from pathlib import Path
 
@@ -59,7 +60,7 @@ def test_logs_reach_the_data_folder_only_through_collect(tmp_path, capsys):
     grid.main([*base, "--collect", "--total-steps", "8192"])
     target = data / "tetris_adaptive" / run_dir.name
     assert sorted(p.name for p in target.iterdir()) == ["args.json", "episodes.csv.gz", "evals.csv", "final.json",
-                                                        "updates.csv.gz"]
+                                                        "process_cpu.csv", "updates.csv.gz"]
     before = {p.name: p.read_bytes() for p in target.iterdir()}
     # the committed run says 8192 steps; a run folder made with another budget must not replace it
     saved = json.loads((run_dir / "args.json").read_text())
@@ -97,3 +98,19 @@ def test_device_reaches_the_commands_without_making_other_runs(tmp_path):
     (gpu_dir, gpu_cmd), = grid.plan("tetris_adaptive", [1], 1024, tmp_path, device="cuda")
     assert gpu_dir == cpu_dir and gpu_cmd == cpu_cmd + ["--device", "cuda"] and "--device" not in cpu_cmd
     assert "device" in grid.FREE  # a run started on cpu may be resumed on cuda, and the other way round
+
+
+def test_each_process_logs_its_cpu_time(tmp_path):
+    """grid.py logs every run process's CPU and wall time (process_cpu.csv), evaluations included, so
+    the evaluations' share of a run is its process CPU minus the training CPU that evals.csv logs."""
+    import csv
+    import subprocess
+    burn = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.5: pass"])
+    assert grid.reap(burn, tmp_path, time.monotonic() - 1, wait=True) == 0
+    quick = subprocess.Popen([sys.executable, "-c", "pass"])
+    while grid.reap(quick, tmp_path, time.monotonic()) is None:
+        time.sleep(0.05)
+    rows = list(csv.DictReader(open(tmp_path / "process_cpu.csv")))
+    assert len(rows) == 2 and rows[0]["returncode"] == "0"
+    assert 0.5 <= float(rows[0]["cpu_s"]) < 2.0 and float(rows[0]["wall_s"]) >= 1.0
+    assert float(rows[1]["cpu_s"]) < 0.5
