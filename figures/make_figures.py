@@ -739,6 +739,30 @@ def claims_table(results):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
+def cost_table(data):
+    """What each grid's runs cost on the machine that ran them: training CPU per run (evals.csv's last
+    train_cpu_s), and where grid.py timed the processes (process_cpu.csv), their CPU in all."""
+    lines = ["### What the grids cost", "",
+             "Training CPU: each run's last train_cpu_s in evals.csv (evaluations excluded). Process CPU: grid.py's "
+             "process_cpu.csv, a row per process (start-up, evaluations and checkpoints included), for the runs "
+             "it timed.", "",
+             "| grid | runs (finished) | budget | training CPU-min per run, median [min, max] | training core-hours | "
+             "process core-hours (runs timed) |", "|---|---|---|---|---|---|"]
+    for task in TASKS:
+        runs = sorted(p for p in (data / task).iterdir() if (p / "evals.csv").exists()) if (data / task).is_dir() else []
+        if not runs:
+            continue
+        train = np.array([read_csv(r / "evals.csv")["train_cpu_s"][-1] / 60 for r in runs])
+        timed = [read_csv(r / "process_cpu.csv")["cpu_s"].sum() / 3600 for r in runs if (r / "process_cpu.csv").exists()]
+        budgets = sorted({json.loads((r / "args.json").read_text())["total_steps"] for r in runs})
+        finished = sum((r / "final.json").exists() for r in runs)
+        timed_cell = f"{sum(timed):.1f} ({len(timed)})" if timed else "–"
+        lines.append(f"| {task} | {len(runs)} ({finished}) | {', '.join(f'{b:,}' for b in budgets)} | "
+                     f"{np.median(train):.1f} [{train.min():.1f}, {train.max():.1f}] | {train.sum() / 60:.1f} | "
+                     f"{timed_cell} |")
+    return "\n".join(lines) + "\n" if len(lines) > 6 else ""
+
+
 def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     """One task's figures (measure, evals, gamma) from the runs under `folder` into `out`; returns its
     tables as text ('' if it has no runs) and (eval scores, final gamma1) for the claims table.
@@ -786,7 +810,7 @@ def main(argv=None):
     for task in TASKS:
         text, results[task] = grid_outputs(task, args.data / task, args.out, args.episode_axis)
         tables += [text] if text else []
-    tables += [claims_table({task: found for task, found in results.items() if found})]
+    tables += [claims_table({task: found for task, found in results.items() if found}), cost_table(args.data)]
     earlier = [grid_outputs(task, args.data / "earlier" / task, args.out / "earlier", args.episode_axis,
                             args.data / "tetris_adaptive" if task == "tetris" else None)[0] for task in TASKS]
     if any(earlier):  # the grids of the code before issues 12-13, kept as their record

@@ -108,6 +108,7 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     assert "| adaptive (1 seed) |" in tables  # Tetris
     assert tables.count("| γ = 0.9 (1 seed) |") == 4  # both arm tasks, training and eval tables
     assert tables.count("Evaluation: ") == 3
+    assert "| tetris | 1 (1) | 1,024 |" in tables and "| arm_continuing | 1 (1) | 300 |" in tables  # what they cost
     assert "unfinished" not in tables
 
 
