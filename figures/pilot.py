@@ -25,6 +25,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+import grid  # noqa: E402  (this folder: the grids' chosen budgets)
 import make_figures as mf  # noqa: E402  (this folder: evals.csv reading, labels, colours)
 
 HERE = Path(__file__).resolve().parent
@@ -36,6 +37,9 @@ PILOTS = {
     "pilot_arm_wide_goals": ("arm_episodic", "Episodic arm, goals anywhere, success ratio", 60_000),
     "pilot_arm_continuing": ("arm_continuing", "Continuing arm, paths per episode", 60_000),
 }
+GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic", "pilot_arm_wide_goals": "arm_episodic",
+           "pilot_arm_continuing": "arm_continuing"}
+SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids may take together
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)  # the budgets checked, in units of the earlier grid's
 
 
@@ -84,6 +88,47 @@ def load_pilot(folder, task):
 
 def budget_label(steps):
     return f"{steps / 1e6:g}M" if steps >= 1e6 else f"{steps / 1e3:g}k"
+
+
+def pilot_flat(runs, earlier):
+    """The budget from which every run of a pilot is flat (None if one never is), from pilot_table's budgets."""
+    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= max(r[5] for r in runs)]
+    flats = [flat_from(steps, means, budgets) for _, _, steps, means, *_ in runs]
+    return max(flats) if all(flats) else None
+
+
+def budget_table(pilots):
+    """Each grid's cost in core-hours at its pilot's flat budget and at the budget grid.py runs, from the
+    pilot's training CPU per step (all its runs' mean) plus the evaluations' share where measured."""
+    lines = ["### The budgets chosen", "",
+             f"Core-hours for {SEEDS} seeds of every setting: the pilot's training CPU per step (mean over its runs) "
+             "times the budget, plus the evaluations' measured share where grid.py timed the runs. "
+             f"The three grids together may take about {CAP_HOURS} core-hours.", "",
+             "| grid | runs | pilot | flat from | core-hours there | budget run (grid.py) | core-hours |",
+             "|---|---|---|---|---|---|---|"]
+    total_flat, total = 0.0, 0.0
+    for pilot, runs in pilots.items():
+        task = GRID_OF[pilot]
+        if pilot == "pilot_arm_episodic" and "pilot_arm_wide_goals" in pilots and grid_samples_wide():
+            continue  # the episodic grid runs goals anywhere: its budget is the wide-goal pilot's
+        if pilot == "pilot_arm_wide_goals" and not grid_samples_wide():
+            continue
+        n_runs = SEEDS * len(grid.GRIDS[task]["gammas"])
+        shares = [r[6] for r in runs if r[6] is not None]
+        per_step = np.mean([r[4] for r in runs]) / (1 - (np.mean(shares) if shares else 0)) / 3600
+        flat, chosen = pilot_flat(runs, PILOTS[pilot][2]), grid.GRIDS[task]["total_steps"]
+        flat_cell = f"{budget_label(flat)} | {n_runs * per_step * flat:.1f}" if flat else "not within the pilot | –"
+        total_flat += n_runs * per_step * (flat or np.nan)
+        total += n_runs * per_step * chosen
+        lines.append(f"| {task} | {n_runs} | `{pilot}` | {flat_cell} | {budget_label(chosen)} | "
+                     f"{n_runs * per_step * chosen:.1f} |")
+    lines.append(f"| all three | | | | {total_flat:.1f} | | **{total:.1f}** |")
+    return "\n".join(lines) + "\n"
+
+
+def grid_samples_wide():
+    """Whether grid.py's episodic grid draws goals anywhere (the wide-goal pilot decided it)."""
+    return any("max_goal_distance" in arg for arg in sum(grid.GRIDS["arm_episodic"].get("variants", {}).values(), []))
 
 
 def pilot_table(pilot, runs, earlier):
@@ -148,6 +193,7 @@ def main(argv=None):
              f"(S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and every larger budget the run reached. "
              "CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
     parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
+    parts += [budget_table(pilots)]
     (args.out / "pilot.md").write_text("\n".join(parts))
     pilot_figure(pilots, args.out)
     print(f"pilot: {sum(map(len, pilots.values()))} runs -> pilot.md, fig_pilot.png")
