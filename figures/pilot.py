@@ -20,6 +20,7 @@ import json
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -160,18 +161,22 @@ def pilot_table(pilot, runs, earlier):
 
 
 def pilot_figure(pilots, out):
-    fig, axes = plt.subplots(1, len(pilots), figsize=(4.2 * len(pilots), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(pilots), figsize=(4.4 * len(pilots), 3.6), squeeze=False)
     for ax, (pilot, runs) in zip(axes[0], pilots.items()):
         task, title, earlier = PILOTS[pilot]
         settings = [r[0] for r in runs]
         for setting, name, steps, means, *_ in runs:
-            ax.plot(steps, means, color=mf.color(setting, settings), lw=1, marker=".", ms=3, label=name)
+            c = mf.color(setting, settings)
+            ax.plot(steps, means, color=c, lw=0.6, alpha=0.6)
+            ax.plot(steps, [score(steps, means, b) for b in steps], color=c, lw=2, label=name)
         for m in (1, 3):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
         ax.set(title=title, xlabel="env steps (dotted: earlier budget, dashed: 3x)")
         ax.title.set_fontsize(9)
         ax.legend(fontsize=7)
-    fig.suptitle("Pilot: evaluation episodes along one seed per setting (no smoothing)", fontsize=10)
+    fig.suptitle("Pilot, one seed per setting. Thin: each evaluation; bold: S(B), the mean of the evaluations "
+                 "in the last 20% of B", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "fig_pilot.png", dpi=120)
     plt.close(fig)
