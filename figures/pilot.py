@@ -11,8 +11,8 @@ the tables would report had the run stopped at B. A run is *flat* at B when the 
 run moved it by less than 10%: rise(B) = (S(B) - S(0.8 B)) / S(B) < 0.1. One seed's evaluations
 are noisy (10 episodes each on the arm), so the budgets checked are multiples of the earlier grid's
 (1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from* B when it is
-flat at B and at every larger multiple it reached. A grid's budget is the smallest multiple from
-which every run of its pilot is flat.
+flat at B and at the next multiple too: one low window alone does not make a curve flat. A grid's
+budget is the smallest multiple from which every run of its pilot is flat.
 """
 
 import argparse
@@ -60,13 +60,10 @@ def rise(steps, means, budget):
 
 
 def flat_from(steps, means, budgets):
-    """The smallest of `budgets` (ascending) from which the run is flat at every budget it reached, or None."""
+    """The smallest of `budgets` (ascending) at which the run is flat and still flat at the next one, or None."""
     reached = [b for b in budgets if b <= steps[-1]]
     flat = [rise(steps, means, b) is not None and rise(steps, means, b) < FLAT for b in reached]
-    for i, b in enumerate(reached):
-        if all(flat[i:]):
-            return b
-    return None
+    return next((b for i, b in enumerate(reached[:-1]) if flat[i] and flat[i + 1]), None)
 
 
 def cost_per_step(run):
@@ -82,7 +79,10 @@ def load_pilot(folder, task):
         args = json.loads((run / "args.json").read_text())
         setting, _ = mf.run_setting(args)
         name = mf.label(setting) + (", goals anywhere" if "max_goal_distance" in args.get("env_kwargs", "") else "")
-        steps, means = mf.run_evals(run, task)
+        found_evals = mf.run_evals(run, task)
+        if found_evals is None:  # started, no evaluation yet
+            continue
+        steps, means = found_evals
         found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]), mf.eval_share(run)))
     return found
 
@@ -195,7 +195,7 @@ def main(argv=None):
     parts = ["# The pilot: eval score against budget", "",
              "Made by `python figures/pilot.py` (also run by make_figures.py) from `figures/data/pilot_*/`. "
              f"S(B): the mean of a run's evaluations in the last {WINDOW:.0%} of B. Flat at B: rise(B) = "
-             f"(S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and every larger budget the run reached. "
+             f"(S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and at the next budget checked. "
              "CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
     parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
     parts += [budget_table(pilots)]

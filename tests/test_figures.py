@@ -257,7 +257,8 @@ def test_pilot_flatness_and_its_table(tmp_path):
     assert pilot.flat_from(steps, line, budgets) is None
     saturating = 10 * (1 - np.exp(-steps / 30_000))
     flat = pilot.flat_from(steps, saturating, budgets)
-    assert flat == min(b for b in budgets if pilot.rise(steps, saturating, b) < pilot.FLAT)
+    assert flat == min(b for b in budgets if pilot.rise(steps, saturating, b) < pilot.FLAT)  # and stays flat
+    assert pilot.flat_from(steps[steps <= flat], saturating[steps <= flat], budgets) is None  # no next budget
     step_up = np.where(steps <= 70_000, 1.0, 2.0)  # flat at 60k, then a jump: flat from 120k, not 60k
     assert pilot.rise(steps, step_up, 60_000) == 0 and pilot.rise(steps, step_up, 90_000) == 0.5
     assert pilot.flat_from(steps, step_up, budgets) == 120_000
