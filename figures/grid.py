@@ -16,7 +16,8 @@ grid. A run with a larger budget than the grid's is refused. Each run uses one t
 `--jobs` runs at a time (default: the core count).
 
 Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only through `--collect`
-(`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`; checkpoints stay under
+(`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`, and `process_cpu.csv`:
+the CPU and wall time of each process grid.py ran for the run; checkpoints stay under
 `runs/`). Tetris grids commit `train.csv` instead of their games: a row per 10 updates with the
 games' count, mean and max of each measure (figures/compact.py), 30x smaller. `--collect` refuses to replace a committed run made with other arguments or another budget
 unless `--force` is given.
@@ -165,10 +166,16 @@ def collect(run_dir, target, compact_logs=False):
     """Copy a run's logs into target: small files as they are, the logs gzipped; with compact_logs
     (a long PPO run: ~250k games at 10M placements) episodes.csv becomes train.csv, its games
     averaged per 10 updates (figures/compact.py)."""
-    if compact_logs:
-        for stale in ("episodes.csv.gz", "train.csv"):
-            (target / stale).unlink(missing_ok=True)
-        compact.compact_run(run_dir, target, every=COMPACT_EVERY, unfinished=True)
+    if compact_logs:  # into a fresh folder first, so a failure leaves the committed run as it was
+        fresh = target.with_name(target.name + ".collecting")
+        shutil.rmtree(fresh, ignore_errors=True)
+        try:
+            compact.compact_run(run_dir, fresh, every=COMPACT_EVERY, unfinished=True)
+        except compact.CompactError as e:
+            shutil.rmtree(fresh, ignore_errors=True)
+            raise GridError(str(e)) from None
+        shutil.rmtree(target, ignore_errors=True)
+        fresh.rename(target)
         return
     target.mkdir(parents=True, exist_ok=True)
     for name in SMALL_FILES:
@@ -224,7 +231,7 @@ def run_grid(args, parser):
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device)
     if args.collect:
-        present = [run_dir for run_dir, _ in runs if run_dir.exists()]
+        present = [run_dir for run_dir, _ in runs if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged
         for run_dir in present:  # every check before any copy: all or nothing
             check_collect(run_dir, args.data_root / args.task / run_dir.name, args.force)
         for run_dir in present:

@@ -301,7 +301,8 @@ def curve_figure(task, runs, out, episode_axis=False):
             ax.fill_between(x[keep], low, high, color=c, alpha=0.2, lw=0)
     fig_name, ylabel, _, _ = TASKS[task]
     if episode_axis:
-        smoothing = "each seed; trailing mean over 2% of its episodes" if task != "arm_episodic" else "each seed"
+        smoothing = ("each seed; trailing mean over 2% of its episodes (of its 10-update blocks if compact)"
+                     if task != "arm_episodic" else "each seed")
         ax.set(xlabel="training episodes", ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
     else:
         smoothing = f"mean over seeds, 95% band; each seed's episodes averaged in {STEP_BINS} bins of steps"
@@ -326,11 +327,13 @@ def run_evals(run, task):
     return steps, np.array([rows[EVAL_MEASURE[task]][rows["global_step"] == s].mean() for s in steps])
 
 
-def load_evals(folder, task):
-    """{setting: {seed: (global steps, eval means)}} from every run under `folder` with an evals.csv."""
+def load_evals(folder, task, finished_only=False):
+    """{setting: {seed: (global steps, eval means)}} from every run under `folder` with an evals.csv
+    (finished_only: with a final.json too)."""
     evals = {}
     for run in sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []:
-        found = run_evals(run, task) if (run / "args.json").exists() else None
+        usable = (run / "args.json").exists() and (run / "final.json").exists() or not finished_only
+        found = run_evals(run, task) if usable and (run / "args.json").exists() else None
         if found:
             setting, seed = run_setting(json.loads((run / "args.json").read_text()))
             evals.setdefault(setting, {})[seed] = found
@@ -364,9 +367,46 @@ EVAL_LAST = 0.2  # a run's eval score: the mean of its evaluations in the last 2
 
 
 def eval_score(steps, means):
-    """A run's eval score: the mean of its evaluations after 80% of its last one's step (every
-    evaluation plays the same number of episodes, so it is the mean over those episodes too)."""
+    """A run's eval score: the mean of its evaluations after 80% of its last one's step, the end of a
+    finished run (every evaluation plays the same number of episodes, so it is the mean over those
+    episodes too)."""
     return float(means[steps > (1 - EVAL_LAST) * steps[-1]].mean())
+
+
+def t_quantile(p, df):
+    """Student t quantile (df > 0, 0.5 < p < 1): the t CDF integrated from its density, inverted by bisection."""
+    log_c = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
+    def cdf(x):
+        t = np.linspace(0.0, x, 20_001)
+        density = np.exp(log_c - (df + 1) / 2 * np.log1p(t * t / df))
+        return 0.5 + float(np.sum((density[1:] + density[:-1]) / 2 * np.diff(t)))
+    lo, hi = 0.0, 1.0
+    while cdf(hi) < p:
+        lo, hi = hi, 2 * hi
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if cdf(mid) < p else (lo, mid)
+    return (lo + hi) / 2
+
+
+def t_interval(values, level=0.95):
+    """Student t CI of the mean over seeds: mean ± t_{n-1} sd / sqrt(n). With 5 seeds the percentile
+    bootstrap covers only about 85% where it says 95%; this is the interval the eval tables use."""
+    values = np.asarray(values, float)
+    half = t_quantile(0.5 + level / 2, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values))
+    return values.mean() - half, values.mean() + half
+
+
+def welch_interval(a, b, level=0.95):
+    """Welch's t CI of mean(a) - mean(b) (unequal variances; Welch-Satterthwaite degrees of freedom)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    diff = a.mean() - b.mean()
+    if va + vb == 0:
+        return diff, diff
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    half = t_quantile(0.5 + level / 2, df) * math.sqrt(va + vb)
+    return diff - half, diff + half
 
 
 def difference_ci(a, b, n_boot=10_000, level=0.95, seed=0):
@@ -378,22 +418,37 @@ def difference_ci(a, b, n_boot=10_000, level=0.95, seed=0):
     return tuple(np.percentile(diffs, [50 * (1 - level), 50 * (1 + level)]))
 
 
+def resolved_difference(a, b):
+    """(mean(a) - mean(b), its Welch CI, its bootstrap CI, sign): sign +1 or -1 only where both CIs
+    exclude 0, else 0."""
+    welch, boot = welch_interval(a, b), difference_ci(a, b)
+    sign = 1 if min(welch[0], boot[0]) > 0 else -1 if max(welch[1], boot[1]) < 0 else 0
+    return float(np.mean(a) - np.mean(b)), welch, boot, sign
+
+
 def seeds_for_precision(values, target=0.2):
-    """Seeds whose 95% CI half-width, 1.96 sd / sqrt(n) (normal approximation), is `target` of the
-    mean, from these seeds' spread."""
+    """The fewest seeds whose t CI half-width, t_{n-1} sd / sqrt(n), is at most `target` of the mean,
+    with these seeds' mean and spread; inf if the mean is not positive."""
     values = np.asarray(values, float)
     mean, sd = values.mean(), values.std(ddof=1)
-    return math.inf if mean <= 0 else max(len(values), math.ceil((1.96 * sd / (target * mean)) ** 2))
+    if not np.isfinite(mean) or not np.isfinite(sd) or mean <= 0:
+        return math.inf
+    n = max(2, len(values))
+    while t_quantile(0.975, n - 1) * sd / math.sqrt(n) > target * mean and n < 10_000:
+        n += 1
+    return n
 
 
-def eval_share(run):
-    """The evaluations' share of a finished run's CPU: 1 - its last train_cpu_s (evals.csv) / the CPU of
-    its processes (process_cpu.csv, written by grid.py), start-up and checkpoints counted as training.
-    None without those files."""
+def non_training_share(run):
+    """The share of a finished run's process CPU that was not training: 1 - its last train_cpu_s
+    (evals.csv) / the CPU of its processes (process_cpu.csv, a row per process grid.py ran).
+    Evaluations, start-up, and steps redone after a resume from a checkpoint. None without the files."""
     if not all((run / n).exists() for n in ("final.json", "evals.csv", "process_cpu.csv")):
         return None
-    train, processes = read_csv(run / "evals.csv")["train_cpu_s"][-1], read_csv(run / "process_cpu.csv")["cpu_s"]
-    return 1 - train / processes.sum()
+    evals = read_csv(run / "evals.csv")
+    if not evals:
+        return None
+    return 1 - evals["train_cpu_s"][-1] / read_csv(run / "process_cpu.csv")["cpu_s"].sum()
 
 
 def eval_scores(evals):
@@ -401,41 +456,50 @@ def eval_scores(evals):
     return {setting: [eval_score(*by_seed[seed]) for seed in sorted(by_seed)] for setting, by_seed in evals.items()}
 
 
-def eval_table(task, evals, shares=()):
-    """The task's eval scores per setting: mean [95% CI over seeds], the CI half-width as a share of the
-    mean (and the seeds that would bring it to 20% where it is more), each seed; then adaptive minus the
-    best fixed gamma with its bootstrap CI."""
+def fmt_interval(values):
+    """'mean [t CI]' over seeds, or the one seed's value."""
+    if len(values) < 2:
+        return f"{np.mean(values):.4g}"
+    low, high = t_interval(values)
+    return f"{np.mean(values):.4g} [{low:.4g}, {high:.4g}]"
+
+
+def eval_table(task, evals, shares=(), left_out=0):
+    """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI half-width
+    as a share of the mean (and the seeds that would bring it to 20% where it is more), each seed; then
+    adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
     what = {"tetris": "greedy lines per game (most probable placement; 50 games per evaluation)",
             "arm_episodic": "success ratio of the deterministic policy (tanh of the mean action; 10 episodes per evaluation)",
             "arm_continuing": "paths per episode of the deterministic policy (10 episodes per evaluation, capped)"}[task]
-    lines = [f"Evaluation: {what}, averaged over the evaluations in each run's last {EVAL_LAST:.0%} of env steps. "
-             "Mean [95% bootstrap CI over seeds]; ± is the CI's half-width as a share of the mean, with the seeds "
-             "that would bring it to 20% (1.96 sd / √n, from these seeds' spread) where it is above.", "",
-             "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
+    lines = [f"Evaluation: {what}, averaged over the evaluations in each finished run's last {EVAL_LAST:.0%} of env "
+             "steps. Mean [95% Student t CI over seeds]; ± is the CI's half-width as a share of the mean, with the "
+             "fewest seeds that would bring it to 20% (t_{n−1} sd / √n, from these seeds' spread) where it is above.",
+             "", "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
+    if left_out:
+        lines[0] += f" {left_out} unfinished run{'s' if left_out > 1 else ''} left out."
     if len(shares):
-        lines[0] += (f" Evaluations took {np.median(shares):.1%} of a run's process CPU (median over {len(shares)} "
-                     f"runs; the largest {np.max(shares):.1%}; grid.py's process_cpu.csv against evals.csv's train_cpu_s).")
+        lines[0] += (f" Not training (evaluations, start-up, steps redone after a resume): {np.median(shares):.1%} of a "
+                     f"run's process CPU, median over {len(shares)} runs, at most {np.max(shares):.1%} "
+                     "(grid.py's process_cpu.csv against evals.csv's train_cpu_s).")
     scores = eval_scores(evals)
     for setting in sorted(evals, key=setting_order):
         values = np.asarray(scores[setting])
+        spread = "–"
         if len(values) > 1:
-            low, high = bootstrap_ci(values)
+            low, high = t_interval(values)
             share = (high - low) / 2 / values.mean() if values.mean() > 0 else math.inf
-            need = seeds_for_precision(values)
-            spread = f"{share:.0%}" + (f" (20% needs {need} seeds)" if share > 0.2 else "")
-            cell = f"{values.mean():.4g} [{low:.4g}, {high:.4g}]"
-        else:
-            spread, cell = "–", f"{values.mean():.4g}"
-        lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {cell} | {spread} | {per_seed(values)} |")
+            spread = f"{share:.0%}" + (f" (20% needs {seeds_for_precision(values)} seeds)" if share > 0.2 else "")
+        lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | {spread} | "
+                     f"{per_seed(values)} |")
     fixed = [k for k in scores if k.startswith("fixed")]
     adaptive = next((k for k in ("adaptive", "adaptive_td") if k in scores), None)
     if fixed and adaptive and min(len(scores[adaptive]), *(len(scores[k]) for k in fixed)) > 1:
         best = max(fixed, key=lambda k: np.mean(scores[k]))
-        low, high = difference_ci(scores[adaptive], scores[best])
-        diff = np.mean(scores[adaptive]) - np.mean(scores[best])
-        verdict = "adaptive higher" if low > 0 else "adaptive lower" if high < 0 else "no difference resolved"
-        lines += ["", f"Adaptive − the best fixed γ ({label(best)}): **{diff:+.4g}** [95% CI {low:+.4g}, {high:+.4g}] "
-                  f"({verdict}; bootstrap over seeds, each setting resampled on its own)."]
+        diff, welch, boot, sign = resolved_difference(scores[adaptive], scores[best])
+        verdict = {1: "adaptive higher", -1: "adaptive lower", 0: "no difference resolved"}[sign]
+        lines += ["", f"Adaptive − the fixed γ with the best mean ({label(best)}): **{diff:+.4g}**, 95% CI "
+                  f"[{welch[0]:+.4g}, {welch[1]:+.4g}] (Welch t), [{boot[0]:+.4g}, {boot[1]:+.4g}] (bootstrap over "
+                  f"seeds, each setting resampled on its own): {verdict} (resolved only where both exclude 0)."]
     return "\n".join(lines) + "\n"
 
 
@@ -687,56 +751,65 @@ def delta_table(folder):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
-def fmt_ci(values):
-    low, high = bootstrap_ci(values)
-    return f"{np.mean(values):.3g} [{low:.3g}, {high:.3g}]"
-
-
 def claims_table(results):
-    """The paper's claims, each checked on the eval scores of the grids: results {task: (eval scores
-    {setting: per seed}, final gamma1 {setting: {seed: g}})}. 'holds' or 'fails' only where the 95%
-    bootstrap CI of the difference excludes 0; otherwise 'not resolved'."""
+    """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores {setting:
+    per seed}, final gamma1 {setting: {seed: g}})}. A difference counts as resolved only where its Welch
+    t CI and its bootstrap CI both exclude 0 (resolved_difference); otherwise the verdict says
+    'not resolved'."""
     lines = ["### The paper's claims, checked on the eval scores", "",
-             "Eval score: each run's mean over the evaluations in its last 20% of steps; differences with a 95% "
-             "bootstrap CI over seeds (each setting resampled on its own).", "",
+             "Eval score: each finished run's mean over the evaluations in its last 20% of steps. A difference is "
+             "resolved where its 95% Welch t CI and its bootstrap CI over seeds both exclude 0; intervals shown are "
+             "Welch's (differences) and Student t (means).", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+    skipped = []
     for task, (scores, finals) in results.items():
         fixed = {k: v for k, v in scores.items() if k.startswith("fixed")}
         if "adaptive" not in scores or len(fixed) < 2 or min(map(len, scores.values())) < 2:
+            skipped.append(names[task])
             continue
-        best = max(fixed, key=lambda k: np.mean(fixed[k]))
-        diff = np.mean(scores["adaptive"]) - np.mean(fixed[best])
-        low, high = difference_ci(scores["adaptive"], fixed[best])
-        measured = f"adaptive {fmt_ci(scores['adaptive'])}; best fixed {label(best)} {fmt_ci(fixed[best])}; " \
-                   f"difference {diff:+.3g} [{low:+.3g}, {high:+.3g}]"
+        ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
+        best = ranked[0]
+        against = {k: resolved_difference(scores["adaptive"], fixed[k]) for k in ranked}
+        diff, welch, _, _ = against[best]
+        measured = (f"adaptive {fmt_interval(scores['adaptive'])}; best fixed, {label(best)}, {fmt_interval(fixed[best])}; "
+                    f"adaptive − it {diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}]")
         if task == "arm_episodic":
-            near = max(abs(low), abs(high)) <= 0.1 * np.mean(fixed[best])
-            verdict = ("holds: the CI lies within ±10% of the best's score" if near else
-                       "fails: adaptive is below the best" if high < 0 else "not resolved: the CI reaches past ±10%")
+            band = 0.1 * np.mean(fixed[best])
+            verdict = ("holds: the CI lies within ±10% of the best's score" if -band <= welch[0] and welch[1] <= band
+                       else "fails: adaptive is more than 10% below the best" if welch[1] < -band
+                       else "fails the other way: adaptive is more than 10% above the best" if welch[0] > band
+                       else "not resolved: the CI reaches past ±10% of the best's score")
             lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | {verdict} |")
         else:
-            verdict = "holds" if low > 0 else "fails: adaptive is below the best" if high < 0 else "not resolved"
+            beaten = [k for k in ranked if against[k][3] > 0]
+            verdict = ("holds: above every fixed γ" if len(beaten) == len(ranked) else
+                       f"fails: below {label(best)}" if against[best][3] < 0 else
+                       f"not resolved: above {len(beaten)} of {len(ranked)} fixed γ, not resolved from "
+                       f"{', '.join(label(k) for k in ranked if k not in beaten)}")
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | {verdict} |")
         met = np.array(list(finals["adaptive"].values()))
-        gammas = sorted(float(k[5:]) for k in fixed)
-        nearest = min(gammas, key=lambda g: abs(g - met.mean()))
-        ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
-        verdict = ("holds: the nearest fixed γ is the best" if nearest == float(best[5:]) else
-                   f"fails: the nearest fixed γ ({nearest:g}) ranks {ranked.index(f'fixed{nearest!r}') + 1} of {len(fixed)}")
-        lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_ci(met)}; best fixed "
-                     f"{label(best)}; fixed γ by score: {', '.join(k[5:] for k in ranked)} | {verdict} |")
+        nearest = f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - met.mean()))!r}"
+        top = [k for k in ranked if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
+        verdict = (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
+                   f"not resolved: the nearest fixed γ, {nearest[5:]}, is tied with the best" if nearest in top else
+                   f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best")
+        lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
+                     f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
         if task == "arm_continuing" and "fixed0.99" in fixed:
-            others = [k for k in scores if k != "fixed0.99"]
-            worst = min(others, key=lambda k: np.mean(scores[k]))
-            low, high = difference_ci(scores[worst], fixed["fixed0.99"])
-            lowest = np.mean(fixed["fixed0.99"]) < np.mean(scores[worst])
-            verdict = ("holds" if low > 0 else "not resolved: lowest mean, CI includes 0" if lowest
-                       else "fails" if high < 0 else f"not resolved: {label(worst)} has the lowest mean")
-            lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 {fmt_ci(fixed['fixed0.99'])}; the next lowest, "
-                         f"{label(worst)}, {fmt_ci(scores[worst])}; difference {np.mean(scores[worst]) - np.mean(fixed['fixed0.99']):+.3g} "
-                         f"[{low:+.3g}, {high:+.3g}] | {verdict} |")
-    return "\n".join(lines) + "\n" if len(lines) > 6 else ""
+            others = sorted((k for k in scores if k != "fixed0.99"), key=lambda k: np.mean(scores[k]))
+            worst = others[0]  # the lowest of the others
+            diff, welch, _, sign = resolved_difference(scores[worst], fixed["fixed0.99"])
+            verdict = ("holds: below every other setting" if sign > 0 else
+                       f"fails: above {label(worst)}" if sign < 0 else
+                       "not resolved: the lowest mean, not resolved from the next" if diff > 0 else
+                       f"not resolved: {label(worst)} has a lower mean")
+            lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 {fmt_interval(fixed['fixed0.99'])}; the lowest "
+                         f"of the others, {label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99 {diff:+.3g} "
+                         f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
+    if skipped:
+        lines += ["", f"Not checked (a setting with fewer than 2 finished seeds, or no adaptive row): {', '.join(skipped)}."]
+    return "\n".join(lines) + "\n" if any(l.startswith("| ") and not l.startswith("| claim") for l in lines) else ""
 
 
 def cost_table(data):
@@ -750,6 +823,9 @@ def cost_table(data):
              "process core-hours (runs timed) |", "|---|---|---|---|---|---|"]
     for task in TASKS:
         runs = sorted(p for p in (data / task).iterdir() if (p / "evals.csv").exists()) if (data / task).is_dir() else []
+        if not runs:
+            continue
+        runs = [r for r in runs if read_csv(r / "evals.csv")]  # not a run with no evaluation yet
         if not runs:
             continue
         train = np.array([read_csv(r / "evals.csv")["train_cpu_s"][-1] / 60 for r in runs])
@@ -789,9 +865,13 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     finals = gamma_figure(task, runs, out)
     for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
-    shares = [x for x in (eval_share(run) for run in sorted(folder.iterdir())) if x is not None]
-    text = table(task, runs, finals, unfinished, critics) + ("\n" + eval_table(task, evals, shares) if evals else "")
-    return text, (eval_scores(evals), finals) if evals else None
+    shares = [x for x in (non_training_share(run) for run in sorted(folder.iterdir()) if folder.is_dir()) if x is not None]
+    finished = load_evals(folder, task, finished_only=True)
+    left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
+    text = table(task, runs, finals, unfinished, critics)
+    if finished:
+        text += "\n" + eval_table(task, finished, shares, left_out)
+    return text, (eval_scores(finished), finals) if finished else None
 
 
 def main(argv=None):

@@ -7,12 +7,14 @@ best and the worst fixed γ of the earlier tables, run 5-10x the earlier grids' 
 evaluations along the way) and writes `pilot.md` and `fig_pilot.png`.
 
 The measure is the tables' eval score: S(B), the mean of a run's evaluations in (0.8 B, B], what
-the tables would report had the run stopped at B. A run is *flat* at B when the last 20% of the
-run moved it by less than 10%: rise(B) = (S(B) - S(0.8 B)) / S(B) < 0.1. One seed's evaluations
+the tables would report had the run stopped at B (B is moved to the evaluation that ends it: PPO
+evaluates at the first whole update past each multiple of --eval-every). A run is *flat* at B when
+the last 20% of the run raised it by less than 10%: rise(B) = (S(B) - S(0.8 B)) / S(B) < 0.1 (a
+fall counts as flat: no longer rising; a run at S(B) <= 0 has not started and is not). One seed's evaluations
 are noisy (10 episodes each on the arm), so the budgets checked are multiples of the earlier grid's
 (1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from* B when it is
 flat at B and at the next multiple too: one low window alone does not make a curve flat. A grid's
-budget is the smallest multiple from which every run of its pilot is flat.
+budget is the smallest multiple at which every run of its pilot is flat, and at the next one.
 """
 
 import argparse
@@ -44,26 +46,40 @@ SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)  # the budgets checked, in units of the earlier grid's
 
 
+def end_of(steps, budget):
+    """The evaluation step that ends a run stopped at `budget`: the first at or past it, if within 2%
+    (PPO evaluates after whole updates), else budget itself."""
+    past = steps[(steps >= budget) & (steps <= 1.02 * budget)]
+    return float(past[0]) if len(past) else float(budget)
+
+
 def score(steps, means, budget):
-    """S(budget): the mean of the evaluations in (0.8 budget, budget]; None if there are none."""
-    inside = (steps > (1 - WINDOW) * budget) & (steps <= budget)
+    """S(budget): the mean of the evaluations in (0.8 end, end], end = end_of(budget); None if none."""
+    end = end_of(steps, budget)
+    inside = (steps > (1 - WINDOW) * end) & (steps <= end)
     return float(means[inside].mean()) if inside.any() else None
 
 
 def rise(steps, means, budget):
     """(S(budget) - S(0.8 budget)) / S(budget); None if either window holds no evaluation or the run
     did not reach budget."""
-    now, before = score(steps, means, budget), score(steps, means, (1 - WINDOW) * budget)
-    if budget > steps[-1] or now is None or before is None:
+    end = end_of(steps, budget)
+    now, before = score(steps, means, end), score(steps, means, (1 - WINDOW) * end)
+    if end > steps[-1] or now is None or before is None:
         return None
     return (now - before) / now if now > 0 else np.inf
 
 
+def flat_at(steps, means, budget):
+    r = rise(steps, means, budget)
+    return r is not None and r < FLAT
+
+
 def flat_from(steps, means, budgets):
     """The smallest of `budgets` (ascending) at which the run is flat and still flat at the next one, or None."""
-    reached = [b for b in budgets if b <= steps[-1]]
-    flat = [rise(steps, means, b) is not None and rise(steps, means, b) < FLAT for b in reached]
-    return next((b for i, b in enumerate(reached[:-1]) if flat[i] and flat[i + 1]), None)
+    reached = [b for b in budgets if end_of(steps, b) <= steps[-1]]
+    return next((b for b, after in zip(reached, reached[1:]) if flat_at(steps, means, b) and flat_at(steps, means, after)),
+                None)
 
 
 def cost_per_step(run):
@@ -83,7 +99,7 @@ def load_pilot(folder, task):
         if found_evals is None:  # started, no evaluation yet
             continue
         steps, means = found_evals
-        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]), mf.eval_share(run)))
+        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]), mf.non_training_share(run)))
     return found
 
 
@@ -92,10 +108,11 @@ def budget_label(steps):
 
 
 def pilot_flat(runs, earlier):
-    """The budget from which every run of a pilot is flat (None if one never is), from pilot_table's budgets."""
-    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= max(r[5] for r in runs)]
-    flats = [flat_from(steps, means, budgets) for _, _, steps, means, *_ in runs]
-    return max(flats) if all(flats) else None
+    """The smallest of pilot_table's budgets at which every run of a pilot is flat, and at the next one
+    (None if there is none)."""
+    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= min(r[5] for r in runs) * 1.02]
+    every = [all(flat_at(steps, means, b) for _, _, steps, means, *_ in runs) for b in budgets]
+    return next((b for b, now, after in zip(budgets, every, every[1:]) if now and after), None)
 
 
 def budget_table(pilots):
@@ -114,7 +131,7 @@ def budget_table(pilots):
             continue  # the episodic grid runs goals anywhere: its budget is the wide-goal pilot's
         if pilot == "pilot_arm_wide_goals" and not grid_samples_wide():
             continue
-        n_runs = SEEDS * len(grid.GRIDS[task]["gammas"])
+        n_runs = SEEDS * len(grid.GRIDS[task]["gammas"]) * len(grid.GRIDS[task].get("variants", {"": []}))
         shares = [r[6] for r in runs if r[6] is not None]
         per_step = np.mean([r[4] for r in runs]) / (1 - (np.mean(shares) if shares else 0)) / 3600
         flat, chosen = pilot_flat(runs, PILOTS[pilot][2]), grid.GRIDS[task]["total_steps"]
@@ -123,7 +140,8 @@ def budget_table(pilots):
         total += n_runs * per_step * chosen
         lines.append(f"| {task} | {n_runs} | `{pilot}` | {flat_cell} | {budget_label(chosen)} | "
                      f"{n_runs * per_step * chosen:.1f} |")
-    lines.append(f"| all three | | | | {total_flat:.1f} | | **{total:.1f}** |")
+    flat_total = f"{total_flat:.1f}" if np.isfinite(total_flat) else "– (not all flat)"
+    lines.append(f"| all {len(lines) - 6} grid{'s' if len(lines) > 7 else ''} | | | | {flat_total} | | **{total:.1f}** |")
     return "\n".join(lines) + "\n"
 
 
@@ -136,7 +154,7 @@ def pilot_table(pilot, runs, earlier):
     task, title, _ = PILOTS[pilot]
     ran = max(r[5] for r in runs)
     shares = [r[6] for r in runs if r[6] is not None]
-    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran]
+    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran * 1.02]
     lines = [f"### {title} (`{pilot}`, seed 1)", "",
              "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20%. "
              f"Budgets in units of the earlier grid's {budget_label(earlier)}.", "",
@@ -152,11 +170,12 @@ def pilot_table(pilot, runs, earlier):
         flats.append(flat_from(steps, means, budgets))
         lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | "
                      f"{budget_label(flats[-1]) if flats[-1] else 'not within the run'} | {cost * earlier / 60:.1f} |")
-    verdict = (f"Every run flat from **{budget_label(max(flats))}**." if all(flats)
-               else "Not every run is flat within the pilot.")
+    together = pilot_flat(runs, earlier)
+    verdict = (f"Every run flat at **{budget_label(together)}** and at the next budget." if together
+               else "The runs are not all flat at one budget and the next within the pilot.")
     if shares:
-        verdict += (f" Evaluations took {min(shares):.1%}–{max(shares):.1%} of the process CPU of the "
-                    f"{len(shares)} runs grid.py timed (process_cpu.csv).")
+        verdict += (f" Not training (evaluations, start-up, steps redone after a resume): {min(shares):.1%}–"
+                    f"{max(shares):.1%} of the process CPU of the {len(shares)} runs grid.py timed (process_cpu.csv).")
     return "\n".join(lines + ["", verdict]) + "\n"
 
 

@@ -232,18 +232,33 @@ def test_a_compact_run_gives_the_same_curve_and_table_as_its_whole_log(tmp_path)
 
 def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma():
     steps = np.arange(1, 11) * 100.0
-    assert mf.eval_score(steps, np.arange(10.0)) == 8.5  # evaluations at 900 and 1000: the last 20% of the steps
+    assert mf.eval_score(steps, np.arange(10.0)) == 8.5  # evaluations at 900 and 1000
     evals = {"adaptive": {s: (steps, np.full(10, 10.0 + s)) for s in range(1, 6)},
              "fixed0.9": {s: (steps, np.full(10, 5.0 + s)) for s in range(1, 6)},
              "fixed0.5": {s: (steps, np.full(10, 1.0 + 0.1 * s)) for s in range(1, 6)}}
-    table = mf.eval_table("tetris", evals)
-    assert "| adaptive (5 seeds) | 13 [" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
-    assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table
+    table = mf.eval_table("tetris", evals, left_out=2)
+    low, high = mf.t_interval([11.0, 12, 13, 14, 15])
+    assert f"| adaptive (5 seeds) | 13 [{low:.4g}, {high:.4g}] |" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
+    assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table and "2 unfinished runs left out" in table
     assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
     low, high = mf.difference_ci([1.0, 2, 3], [1.0, 2, 3])
     assert low < 0 < high
-    assert mf.seeds_for_precision([9.0, 10, 11]) == 3  # sd 1, mean 10: 1.96 / 2 < 1, the seeds there are
-    assert mf.seeds_for_precision([5.0, 10, 15]) == math.ceil((1.96 * 5 / 2) ** 2)
+    assert mf.resolved_difference([1.0, 2, 3], [1.0, 2, 3])[3] == 0
+    assert mf.resolved_difference([11.0, 12, 13], [1.0, 2, 3])[3] == 1
+    assert mf.seeds_for_precision([9.0, 10, 11]) == 4  # t_2 x 1 / sqrt(3) = 2.48 > 2; t_3 x 1 / 2 = 1.59 <= 2
+    assert mf.seeds_for_precision([9.0, 10, 11], target=0.05) > 16  # half-width 0.5 needs (2 x 1 / 0.5)^2 and more
+    assert mf.seeds_for_precision([0.0, 0.0]) == math.inf
+
+
+def test_t_quantiles_and_intervals_by_known_values():
+    assert mf.t_quantile(0.975, 1) == pytest.approx(12.706, abs=2e-3)
+    assert mf.t_quantile(0.975, 4) == pytest.approx(2.776, abs=1e-3)
+    assert mf.t_quantile(0.975, 1000) == pytest.approx(1.962, abs=1e-3)
+    low, high = mf.t_interval([1.0, 2, 3, 4, 5])  # mean 3, sd 1.581: 3 ± 2.776 x 0.7071
+    assert (low, high) == pytest.approx((3 - 1.9630, 3 + 1.9630), abs=1e-3)
+    # Welch with equal sizes and variances: df = 2 (n - 1), the pooled t interval
+    low, high = mf.welch_interval([1.0, 2, 3, 4, 5], [0.0, 1, 2, 3, 4])
+    assert (low, high) == pytest.approx((1 - 2.306 * 1.0, 1 + 2.306 * 1.0), abs=2e-3)
 
 
 def test_pilot_flatness_and_its_table(tmp_path):
@@ -269,7 +284,7 @@ def test_pilot_flatness_and_its_table(tmp_path):
               [{"global_step": int(s), "episode": 0, "paths": v, "train_cpu_s": s / 200} for s, v in zip(steps, saturating)])
     pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
     table = (tmp_path / "pilot.md").read_text()
-    assert "| γ = 0.75 | " in table and f"Every run flat from **{pilot.budget_label(flat)}**" in table
+    assert "| γ = 0.75 | " in table and f"Every run flat at **{pilot.budget_label(flat)}** and at the next budget" in table
     runs = 5 * len(pilot.grid.GRIDS["arm_continuing"]["gammas"])  # cost: 1/200 CPU-s per step, flat budget
     assert f"| arm_continuing | {runs} | `pilot_arm_continuing` | {pilot.budget_label(flat)} | " \
            f"{runs * flat / 200 / 3600:.1f} |" in table
@@ -284,20 +299,20 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     results = {"tetris": ({"adaptive": scores(20), "fixed0.75": scores(10), "fixed0.99": scores(5)}, finals),
                "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
                                  "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
-               "arm_continuing": ({"adaptive": scores(10, 5), "fixed0.75": scores(11, 5), "fixed0.99": scores(2)}, finals)}
+               "arm_continuing": ({"adaptive": scores(10, 2), "fixed0.75": scores(11, 2), "fixed0.99": scores(2)}, finals)}
     table = mf.claims_table(results)
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
     assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
     assert rows[("| adaptive is near the best fixed γ", "episodic arm")].startswith("holds")
     assert rows[("| adaptive beats every fixed γ", "continuing arm")].startswith("not resolved")
     assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
-    assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ (0.5)")
+    assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ, 0.5,")
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
 
 
-def test_eval_share_from_the_grids_process_times(tmp_path):
+def test_non_training_share_from_the_grids_process_times(tmp_path):
     write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
-    assert mf.eval_share(tmp_path) is None  # no final.json, no process_cpu.csv
+    assert mf.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
     (tmp_path / "final.json").write_text("{}")
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s\n0,40.0,41\n0,60.0,61\n")  # stopped, resumed
-    assert mf.eval_share(tmp_path) == pytest.approx(0.1)
+    assert mf.non_training_share(tmp_path) == pytest.approx(0.1)
