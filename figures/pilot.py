@@ -14,7 +14,9 @@ fall counts as flat: no longer rising; a run at S(B) <= 0 has not started and is
 are noisy (10 episodes each on the arm), so the budgets checked are multiples of the earlier grid's
 (1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from* B when it is
 flat at B and at the next multiple too: one low window alone does not make a curve flat. A grid's
-budget is the smallest multiple at which every run of its pilot is flat, and at the next one.
+budget is the latest of its runs' flat-from budgets, leaving out a run that has not started: S(B)
+below 5% of the pilot's best S(B) at every budget (γ = 0.99 on the continuing arm, about 0.1 paths
+per episode beside 20, has no rise to speak of and cannot flatten).
 """
 
 import argparse
@@ -32,7 +34,7 @@ import grid  # noqa: E402  (this folder: the grids' chosen budgets)
 import make_figures as mf  # noqa: E402  (this folder: evals.csv reading, labels, colours)
 
 HERE = Path(__file__).resolve().parent
-FLAT, WINDOW = 0.10, 0.2
+FLAT, WINDOW, STARTED = 0.10, 0.2, 0.05
 # pilot folder: (the task whose measure it uses, its title, the earlier grid's budget)
 PILOTS = {
     "pilot_tetris": ("tetris", "Tetris, greedy lines per game", 3_000_000),
@@ -108,11 +110,19 @@ def budget_label(steps):
 
 
 def pilot_flat(runs, earlier):
-    """The smallest of pilot_table's budgets at which every run of a pilot is flat, and at the next one
-    (None if there is none)."""
-    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= min(r[5] for r in runs) * 1.02]
-    every = [all(flat_at(steps, means, b) for _, _, steps, means, *_ in runs) for b in budgets]
-    return next((b for b, now, after in zip(budgets, every, every[1:]) if now and after), None)
+    """A pilot's budget: the latest of its started runs' own flat_from (None if one of them never is).
+    Requiring every run flat at one budget and the next would ask more than one seed's evaluations
+    can tell: past its flat point, rise(B) of a continuing-arm run still swings by about ±15%."""
+    budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= max(r[5] for r in runs) * 1.02]
+    counted = [r for r in runs if any(r[1] == c[1] for b in budgets for c in started(runs, b))]
+    flats = [flat_from(steps, means, budgets) for _, _, steps, means, *_ in counted]
+    return max(flats) if flats and all(flats) else None
+
+
+def started(runs, budget):
+    """The runs whose S(budget) is at least STARTED x the pilot's best S(budget)."""
+    scores = [score(steps, means, budget) or 0.0 for _, _, steps, means, *_ in runs]
+    return [r for r, sc in zip(runs, scores) if sc >= STARTED * max(scores) and sc > 0]
 
 
 def budget_table(pilots):
@@ -168,11 +178,12 @@ def pilot_table(pilot, runs, earlier):
             r = rise(steps, means, b)
             cells.append("–" if r is None else f"{score(steps, means, b):.3g} ({r:+.0%})")
         flats.append(flat_from(steps, means, budgets))
-        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | "
-                     f"{budget_label(flats[-1]) if flats[-1] else 'not within the run'} | {cost * earlier / 60:.1f} |")
+        not_started = all(name not in {r[1] for r in started(runs, b)} for b in budgets)
+        flat = "not started" if not_started else budget_label(flats[-1]) if flats[-1] else "not within the run"
+        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | {flat} | {cost * earlier / 60:.1f} |")
     together = pilot_flat(runs, earlier)
-    verdict = (f"Every run flat at **{budget_label(together)}** and at the next budget." if together
-               else "The runs are not all flat at one budget and the next within the pilot.")
+    verdict = (f"Every started run flat from **{budget_label(together)}** or earlier." if together
+               else "Not every started run is flat within the pilot.")
     if shares:
         verdict += (f" Not training (evaluations, start-up, steps redone after a resume): {min(shares):.1%}–"
                     f"{max(shares):.1%} of the process CPU of the {len(shares)} runs grid.py timed (process_cpu.csv).")

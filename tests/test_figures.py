@@ -277,6 +277,10 @@ def test_pilot_flatness_and_its_table(tmp_path):
     step_up = np.where(steps <= 70_000, 1.0, 2.0)  # flat at 60k, then a jump: flat from 120k, not 60k
     assert pilot.rise(steps, step_up, 60_000) == 0 and pilot.rise(steps, step_up, 90_000) == 0.5
     assert pilot.flat_from(steps, step_up, budgets) == 120_000
+    as_runs = [("a", "a", steps, saturating, 1, 300_000, None), ("b", "b", steps, step_up, 1, 300_000, None),
+               ("c", "c", steps, 0.01 * step_up, 1, 300_000, None)]  # c: 0.1% of the best, never started
+    assert pilot.pilot_flat(as_runs, 60_000) == max(flat, 120_000)
+    assert [r[0] for r in pilot.started(as_runs, 120_000)] == ["a", "b"]
     run = tmp_path / "pilot_arm_continuing" / "run"
     run.mkdir(parents=True)
     (run / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.75", "seed": 1}))
@@ -284,7 +288,7 @@ def test_pilot_flatness_and_its_table(tmp_path):
               [{"global_step": int(s), "episode": 0, "paths": v, "train_cpu_s": s / 200} for s, v in zip(steps, saturating)])
     pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
     table = (tmp_path / "pilot.md").read_text()
-    assert "| γ = 0.75 | " in table and f"Every run flat at **{pilot.budget_label(flat)}** and at the next budget" in table
+    assert "| γ = 0.75 | " in table and f"Every started run flat from **{pilot.budget_label(flat)}** or earlier" in table
     runs = 5 * len(pilot.grid.GRIDS["arm_continuing"]["gammas"])  # cost: 1/200 CPU-s per step, flat budget
     assert f"| arm_continuing | {runs} | `pilot_arm_continuing` | {pilot.budget_label(flat)} | " \
            f"{runs * flat / 200 / 3600:.1f} |" in table
