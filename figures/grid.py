@@ -45,7 +45,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # Per-run budgets are picked so a whole grid takes about 2.5 hours on 2 cores (see the README).
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
-                   gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True),
+                   gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
+                   args=["--eval-every", "500000"]),  # 3 evaluations (150 games) in a run's last 20%
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
@@ -97,7 +98,8 @@ def plan(task, seeds, total_steps, runs_root, device="cpu"):
                 name = f"{grid['env']}__{mode_name(gamma)}{'__' + variant if variant else ''}__s{seed}"
                 cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
                        "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
-                       "--run-dir", rel(runs_root / task / name), "--torch-threads", "1", "--no-progress", *extra]
+                       "--run-dir", rel(runs_root / task / name), "--torch-threads", "1", "--no-progress",
+                       *grid.get("args", []), *extra]
                 if device != "cpu":  # a device does not make another run (FREE): the same folders, resumable
                     cmd += ["--device", device]
                 runs.append((runs_root / task / name, cmd))
