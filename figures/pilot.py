@@ -166,7 +166,8 @@ def pilot_table(pilot, runs, earlier):
     shares = [r[6] for r in runs if r[6] is not None]
     budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran * 1.02]
     lines = [f"### {title} (`{pilot}`, seed 1)", "",
-             "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20%. "
+             "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20% "
+             "(none where S(B) = 0). "
              f"Budgets in units of the earlier grid's {budget_label(earlier)}.", "",
              "| run | " + " | ".join(f"{m:g}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
              + " | ran to | flat from | training CPU-min per " + budget_label(earlier) + " |",
@@ -176,7 +177,8 @@ def pilot_table(pilot, runs, earlier):
         cells = []
         for b in budgets:
             r = rise(steps, means, b)
-            cells.append("–" if r is None else f"{score(steps, means, b):.3g} ({r:+.0%})")
+            cells.append("–" if r is None else f"{score(steps, means, b):.3g} ({r:+.0%})" if np.isfinite(r)
+                         else f"{score(steps, means, b):.3g}")  # S = 0: no rise to speak of
         flats.append(flat_from(steps, means, budgets))
         not_started = all(name not in {r[1] for r in started(runs, b)} for b in budgets)
         flat = "not started" if not_started else budget_label(flats[-1]) if flats[-1] else "not within the run"
