@@ -42,17 +42,19 @@ from tqdm import tqdm
 import compact  # this folder: the compact logs of long runs
 
 ROOT = Path(__file__).resolve().parents[1]
-# Per-run budgets are picked so a whole grid takes about 2.5 hours on 2 cores (see the README).
+# Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot run
+# was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three grids left.
 GRIDS = {
-    "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
+    "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=9_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
                    args=["--eval-every", "500000"]),  # 3 evaluations (150 games) in a run's last 20%
-    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=60_000,
-                         gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"]),
-    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=60_000,
+    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=90_000,
+                         gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
+                         args=["--eval-episodes", "50"]),  # 50 start/goal pairs: 10 give success in steps of 0.1
+    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=150_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
-    # Eq. 17 critics (ppo_adg.py's default --critic-target td): the adaptive row of Table 2 again, and
-    # the c sweep; the committed `tetris` grid and `ppo_csweep` ran with the T-step target (mc)
+    # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the adaptive row
+    # of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran with the T-step target
     "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000, gammas=["adaptive"]),
     "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000, gammas=["adaptive"],
                           variants={f"c{c}": ["--c", c] for c in ("0.001", "0.003", "0.01", "0.03")}),

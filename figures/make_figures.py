@@ -464,13 +464,14 @@ def fmt_interval(values):
     return f"{np.mean(values):.4g} [{low:.4g}, {high:.4g}]"
 
 
-def eval_table(task, evals, shares=(), left_out=0):
+def eval_table(task, evals, shares=(), left_out=0, episodes=None):
     """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI half-width
     as a share of the mean (and the seeds that would bring it to 20% where it is more), each seed; then
     adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
-    what = {"tetris": "greedy lines per game (most probable placement; 50 games per evaluation)",
-            "arm_episodic": "success ratio of the deterministic policy (tanh of the mean action; 10 episodes per evaluation)",
-            "arm_continuing": "paths per episode of the deterministic policy (10 episodes per evaluation, capped)"}[task]
+    what = {"tetris": "greedy lines per game (the most probable placement",
+            "arm_episodic": "success ratio of the deterministic policy (the tanh of the mean action",
+            "arm_continuing": "paths per episode of the deterministic policy (capped"}[task]
+    what += f"; {episodes} episodes per evaluation)" if episodes else ")"
     lines = [f"Evaluation: {what}, averaged over the evaluations in each finished run's last {EVAL_LAST:.0%} of env "
              "steps. Mean [95% Student t CI over seeds]; ± is the CI's half-width as a share of the mean, with the "
              "fewest seeds that would bring it to 20% (t_{n−1} sd / √n, from these seeds' spread) where it is above.",
@@ -870,7 +871,9 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
     text = table(task, runs, finals, unfinished, critics)
     if finished:
-        text += "\n" + eval_table(task, finished, shares, left_out)
+        run = next(r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists())
+        episodes = json.loads((run / "args.json").read_text()).get("eval_episodes")
+        text += "\n" + eval_table(task, finished, shares, left_out, episodes)
     return text, (eval_scores(finished), finals) if finished else None
 
 
