@@ -132,7 +132,8 @@ def budget_table(pilots):
              f"Core-hours for {SEEDS} seeds of every setting: the pilot's training CPU per step (mean over its runs) "
              "times the budget, plus the evaluations' measured share where grid.py timed the runs. "
              f"The three grids together may take about {CAP_HOURS} core-hours.", "",
-             "| grid | runs | pilot | flat from | core-hours there | budget run (grid.py) | core-hours |",
+             "| grid | runs | pilot: S at the earlier budget → at the last budget checked, per run | pilot flat from | "
+             "core-hours there | budget run (grid.py) | core-hours |",
              "|---|---|---|---|---|---|---|"]
     total_flat, total = 0.0, 0.0
     for pilot, runs in pilots.items():
@@ -148,11 +149,23 @@ def budget_table(pilots):
         flat_cell = f"{budget_label(flat)} | {n_runs * per_step * flat:.1f}" if flat else "not within the pilot | –"
         total_flat += n_runs * per_step * (flat or np.nan)
         total += n_runs * per_step * chosen
-        lines.append(f"| {task} | {n_runs} | `{pilot}` | {flat_cell} | {budget_label(chosen)} | "
-                     f"{n_runs * per_step * chosen:.1f} |")
+        lines.append(f"| {task} | {n_runs} | `{pilot}`: {course(runs, PILOTS[pilot][2])} | {flat_cell} | "
+                     f"{budget_label(chosen)} | {n_runs * per_step * chosen:.1f} |")
     flat_total = f"{total_flat:.1f}" if np.isfinite(total_flat) else "– (not all flat)"
     lines.append(f"| all {len(lines) - 6} grid{'s' if len(lines) > 7 else ''} | | | | {flat_total} | | **{total:.1f}** |")
+    lines += ["", "Flat from: the latest of the pilot's started runs' flat-from budgets (see each pilot's table)."]
     return "\n".join(lines) + "\n"
+
+
+def course(runs, earlier):
+    """'adaptive 33.3 → 62.2 (9M); ...': each run's S at the earlier budget and at its last budget checked."""
+    parts = []
+    for _, name, steps, means, *_ in runs:
+        last = max(int(m * earlier) for m in MULTIPLES if m * earlier <= steps[-1] * 1.02)
+        first = score(steps, means, earlier)
+        parts.append(f"{name} {'–' if first is None else f'{first:.3g}'} → {score(steps, means, last):.3g} "
+                     f"({budget_label(last)})")
+    return "; ".join(parts)
 
 
 def grid_samples_wide():

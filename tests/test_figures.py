@@ -290,8 +290,8 @@ def test_pilot_flatness_and_its_table(tmp_path):
     table = (tmp_path / "pilot.md").read_text()
     assert "| γ = 0.75 | " in table and f"Every started run flat from **{pilot.budget_label(flat)}** or earlier" in table
     runs = 5 * len(pilot.grid.GRIDS["arm_continuing"]["gammas"])  # cost: 1/200 CPU-s per step, flat budget
-    assert f"| arm_continuing | {runs} | `pilot_arm_continuing` | {pilot.budget_label(flat)} | " \
-           f"{runs * flat / 200 / 3600:.1f} |" in table
+    assert f"| arm_continuing | {runs} | `pilot_arm_continuing`: γ = 0.75 " in table
+    assert f" | {pilot.budget_label(flat)} | {runs * flat / 200 / 3600:.1f} |" in table
     assert (tmp_path / "fig_pilot.png").stat().st_size > 1000
 
 
