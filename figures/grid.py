@@ -52,7 +52,8 @@ GRIDS = {
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
                          args=["--eval-episodes", "50"]),  # 50 start/goal pairs: 10 give success in steps of 0.1
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=150_000,
-                           gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"]),
+                           gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"],
+                           args=["--eval-episodes", "20"]),  # twice the default's test episodes
     # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the adaptive row
     # of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran with the T-step target
     "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000, gammas=["adaptive"]),
