@@ -3,6 +3,7 @@
     python figures/grid.py tetris                  # PPO on Tetris: Fig. 8, 9, Table 2
     python figures/grid.py arm_episodic            # SAC, episodic arm: Fig. 12, 13, Table 3
     python figures/grid.py arm_continuing          # SAC, continuing arm: Fig. 14, 15, Table 4
+    python figures/grid.py tetris arm_episodic arm_continuing   # all three in one queue, seed by seed
     python figures/grid.py tetris --print-commands > cmds.txt   # one line per run, from the repo root:
     parallel -j 8 < cmds.txt                                   # GNU parallel, or a job array's lines
 
@@ -210,17 +211,18 @@ def reap(proc, run_dir, started, wait=False):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description="Run one task's grid of discount settings x seeds.",
+    parser = argparse.ArgumentParser(description="Run the grids of discount settings x seeds of one or more tasks.",
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("task", choices=sorted(GRIDS))
+    parser.add_argument("tasks", nargs="+", choices=sorted(GRIDS), metavar="TASK",
+                        help=f"one or more of: {', '.join(sorted(GRIDS))}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
-    parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: the task's)")
+    parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: each task's own)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
     parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="the agents' --device")
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
-                        help="copy the logs of every run so far (finished or not) to figures/data/TASK, run nothing")
+                        help="copy the logs of every run so far (finished or not) to figures/data/<task>, run nothing")
     parser.add_argument("--force", action="store_true", help="--collect: replace committed runs made otherwise")
     parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data", help="--collect: where to")
     args = parser.parse_args(argv)
@@ -234,14 +236,21 @@ def main(argv=None):
 def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
-    runs = plan(args.task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device)
+    tasks = list(dict.fromkeys(args.tasks))  # each once, in the order given
+    # seed-major across the tasks: grids cut short still hold every setting of every task at their first seeds
+    runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
+            for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device)]
+    budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"] for run_dir, _ in runs}
     if args.collect:
         present = [run_dir for run_dir, _ in runs if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged
         for run_dir in present:  # every check before any copy: all or nothing
-            check_collect(run_dir, args.data_root / args.task / run_dir.name, args.force)
+            check_collect(run_dir, args.data_root / run_dir.parent.name / run_dir.name, args.force)
         for run_dir in present:
-            collect(run_dir, args.data_root / args.task / run_dir.name, GRIDS[args.task].get("compact", False))
-        print(f"{args.task}: collected {len(present)} runs into {rel(args.data_root / args.task)}")
+            task = run_dir.parent.name
+            collect(run_dir, args.data_root / task / run_dir.name, GRIDS[task].get("compact", False))
+        for task in tasks:
+            done = sum(run_dir.parent.name == task for run_dir in present)
+            print(f"{task}: collected {done} runs into {rel(args.data_root / task)}")
         return
     states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs
     if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
@@ -250,17 +259,20 @@ def run_grid(args, parser):
                 if states[run_dir] != "finished":
                     print(shlex.join(cmd + (["--resume"] if states[run_dir] == "resume" else [])))
         return
-    budget = args.total_steps or GRIDS[args.task]["total_steps"]
     todo = [(d, c) for d, c in runs if states[d] != "finished"]
-    print(f"{args.task}: {len(runs)} runs, {len(runs) - len(todo)} finished, {len(todo)} to go, "
-          f"{budget:,} steps each, {args.jobs} at a time")
+    for task in tasks:
+        mine = [d for d, _ in runs if d.parent.name == task]
+        left = sum(states[d] != "finished" for d in mine)
+        print(f"{task}: {len(mine)} runs, {len(mine) - left} finished, {left} to go, "
+              f"{budget[mine[0]]:,} steps each")
+    print(f"{args.jobs} at a time")
     signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed, started = {}, [], {}
     def progress():
-        return sum(budget if states[d] == "finished" else min(budget, steps_done(d)) for d, _ in runs)
+        return sum(budget[d] if states[d] == "finished" else min(budget[d], steps_done(d)) for d, _ in runs)
 
-    bar = tqdm(total=budget * len(runs), initial=progress(), unit="step", unit_scale=True, smoothing=0.05)
+    bar = tqdm(total=sum(budget.values()), initial=progress(), unit="step", unit_scale=True, smoothing=0.05)
     try:
         while todo or running:
             while todo and len(running) < args.jobs:
@@ -293,7 +305,8 @@ def run_grid(args, parser):
     bar.close()
     for run_dir in failed:
         print(f"failed: {run_dir} (see its stdout.log)")
-    print(f"when the runs are done: python figures/grid.py {args.task} --collect (copies the logs into figures/data/)")
+    print(f"when the runs are done: python figures/grid.py {' '.join(tasks)} --collect (copies the logs into "
+          "figures/data/)")
     sys.exit(1 if failed else 0)
 
 

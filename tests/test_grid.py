@@ -114,3 +114,15 @@ def test_each_process_logs_its_cpu_time(tmp_path):
     assert len(rows) == 2 and rows[0]["returncode"] == "0"
     assert 0.5 <= float(rows[0]["cpu_s"]) < 2.0 and float(rows[0]["wall_s"]) >= 1.0
     assert float(rows[1]["cpu_s"]) < 0.5
+
+
+def test_several_tasks_share_one_queue_seed_by_seed(tmp_path, capsys):
+    grid.main(["tetris", "arm_continuing", "--seeds", "2", "--print-commands", "--runs-root", str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    n_tetris, n_arm = len(grid.GRIDS["tetris"]["gammas"]), len(grid.GRIDS["arm_continuing"]["gammas"])
+    assert len(lines) == 2 * (n_tetris + n_arm)
+    order = [(line.split("--seed ")[1].split()[0], line.split()[1]) for line in lines]
+    assert order == ([("1", "ppo_adg.py")] * n_tetris + [("1", "sac_adg.py")] * n_arm
+                     + [("2", "ppo_adg.py")] * n_tetris + [("2", "sac_adg.py")] * n_arm)
+    assert all(f"--total-steps {grid.GRIDS['tetris']['total_steps']} " in line for line in lines[:n_tetris])
+    assert all(f"--total-steps {grid.GRIDS['arm_continuing']['total_steps']} " in line for line in lines[n_tetris:n_tetris + n_arm])
