@@ -124,5 +124,6 @@ def test_several_tasks_share_one_queue_seed_by_seed(tmp_path, capsys):
     order = [(line.split("--seed ")[1].split()[0], line.split()[1]) for line in lines]
     assert order == ([("1", "ppo_adg.py")] * n_tetris + [("1", "sac_adg.py")] * n_arm
                      + [("2", "ppo_adg.py")] * n_tetris + [("2", "sac_adg.py")] * n_arm)
-    assert all(f"--total-steps {grid.GRIDS['tetris']['total_steps']} " in line for line in lines[:n_tetris])
-    assert all(f"--total-steps {grid.GRIDS['arm_continuing']['total_steps']} " in line for line in lines[n_tetris:n_tetris + n_arm])
+    budgets = [grid.GRIDS[task]["total_steps"] for task in ("tetris", "arm_continuing")]
+    assert all(f"--total-steps {budgets[0]} " in line for line in lines[:n_tetris])
+    assert all(f"--total-steps {budgets[1]} " in line for line in lines[n_tetris:n_tetris + n_arm])
