@@ -486,9 +486,11 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
     for setting in sorted(evals, key=setting_order):
         values = np.asarray(scores[setting])
         spread = "–"
-        if len(values) > 1:
+        if len(values) > 1 and values.mean() <= 0:
+            spread = "– (mean 0)"
+        elif len(values) > 1:
             low, high = t_interval(values)
-            share = (high - low) / 2 / values.mean() if values.mean() > 0 else math.inf
+            share = (high - low) / 2 / values.mean()
             spread = f"{share:.0%}" + (f" (20% needs {seeds_for_precision(values)} seeds)" if share > 0.2 else "")
         lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | {spread} | "
                      f"{per_seed(values)} |")
@@ -792,9 +794,13 @@ def claims_table(results):
         met = np.array(list(finals["adaptive"].values()))
         nearest = f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - met.mean()))!r}"
         top = [k for k in ranked if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
-        verdict = (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
-                   f"not resolved: the nearest fixed γ, {nearest[5:]}, is tied with the best" if nearest in top else
-                   f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best")
+        if nearest not in top:
+            verdict = f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best"
+        elif len(top) == len(fixed):
+            verdict = "not resolved: no fixed γ is resolved from the best"
+        else:
+            verdict = (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
+                       f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, both above the rest")
         lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
                      f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
         if task == "arm_continuing" and "fixed0.99" in fixed:
@@ -887,8 +893,8 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     toy_figures(args.out)
     print(f"toy examples: crossover γ = {crossover_gamma():.6f} (closed form {(5 ** 0.5 - 1) / 2:.6f})")
-    tables = ["# Tables 2-4: ours beside the paper's", "",
-              "Made by `python figures/make_figures.py` from the logs under `figures/data/`.", ""]
+    tables = ["# Tables 2-4: ours beside the paper's\n\nMade by `python figures/make_figures.py` from the logs under "
+              "`figures/data/`.\n"]
     results = {}
     for task in TASKS:
         text, results[task] = grid_outputs(task, args.data / task, args.out, args.episode_axis)
