@@ -312,6 +312,8 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
     assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ, 0.5,")
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
+    tied = mf.claims_table({"tetris": ({"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}, finals)})
+    assert "| not resolved: no fixed γ is resolved from the best |" in tied
 
 
 def test_non_training_share_from_the_grids_process_times(tmp_path):
