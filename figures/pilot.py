@@ -206,8 +206,12 @@ def pilot_table(pilot, runs, earlier):
 
 
 def pilot_figure(pilots, out):
-    fig, axes = plt.subplots(1, len(pilots), figsize=(4.4 * len(pilots), 3.6), squeeze=False)
-    for ax, (pilot, runs) in zip(axes[0], pilots.items()):
+    cols = min(2, len(pilots))
+    rows = -(-len(pilots) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False)
+    for ax in axes.flat[len(pilots):]:
+        ax.set_visible(False)
+    for ax, (pilot, runs) in zip(axes.flat, pilots.items()):
         task, title, earlier = PILOTS[pilot]
         settings = [r[0] for r in runs]
         for setting, name, steps, means, *_ in runs:
