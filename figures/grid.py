@@ -195,9 +195,10 @@ def collect(run_dir, target, compact_logs=False):
 
 def reap(proc, run_dir, started, wait=False):
     """proc's return code if it ended (None if not; wait: until it ends). An ended run's process CPU
-    time (the children's rusage just before and after this one is reaped: waitpid reaps only it) and
-    wall time go to run_dir/process_cpu.csv, a row per process, so that a run's evaluation share is
-    1 - its last train_cpu_s (evals.csv) / the rows' CPU sum."""
+    time (the children's rusage just before and after this one is reaped: waitpid reaps only it), wall
+    time and the step it started from go to run_dir/process_cpu.csv, a row per process; a run whose
+    first row starts at step 0 has every process timed, and 1 - its last train_cpu_s (evals.csv) / the
+    rows' CPU sum is the share of its CPU that was not training. started: (monotonic time, step)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     code = proc.wait() if wait else proc.poll()
     if code is not None:
@@ -205,8 +206,8 @@ def reap(proc, run_dir, started, wait=False):
         cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
         path = run_dir / "process_cpu.csv"
         with open(path, "a") as f:
-            f.write(("" if path.exists() and path.stat().st_size else "returncode,cpu_s,wall_s\n")
-                    + f"{code},{cpu:.1f},{time.monotonic() - started:.1f}\n")
+            f.write(("" if path.exists() and path.stat().st_size else "returncode,cpu_s,wall_s,start_step\n")
+                    + f"{code},{cpu:.1f},{time.monotonic() - started[0]:.1f},{started[1]}\n")
     return code
 
 
@@ -282,7 +283,7 @@ def run_grid(args, parser):
                     shutil.rmtree(run_dir)
                 run_dir.mkdir(parents=True, exist_ok=True)
                 log = open(run_dir / "stdout.log", "a")
-                started[run_dir] = time.monotonic()
+                started[run_dir] = (time.monotonic(), steps_done(run_dir))
                 running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume, stdout=log, stderr=subprocess.STDOUT,
                                                      env=env, cwd=ROOT), log)
             time.sleep(5)

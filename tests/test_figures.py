@@ -320,5 +320,7 @@ def test_non_training_share_from_the_grids_process_times(tmp_path):
     write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
     assert mf.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
     (tmp_path / "final.json").write_text("{}")
-    (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s\n0,40.0,41\n0,60.0,61\n")  # stopped, resumed
-    assert mf.non_training_share(tmp_path) == pytest.approx(0.1)
+    (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,40.0,41,0\n0,60.0,61,3\n")
+    assert mf.non_training_share(tmp_path) == pytest.approx(0.1)  # stopped, resumed: both processes timed
+    (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,60.0,61,3\n")
+    assert mf.non_training_share(tmp_path) is None  # the first process was not timed

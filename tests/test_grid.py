@@ -106,14 +106,14 @@ def test_each_process_logs_its_cpu_time(tmp_path):
     import csv
     import subprocess
     burn = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.5: pass"])
-    assert grid.reap(burn, tmp_path, time.monotonic() - 1, wait=True) == 0
+    assert grid.reap(burn, tmp_path, (time.monotonic() - 1, 0), wait=True) == 0
     quick = subprocess.Popen([sys.executable, "-c", "pass"])
-    while grid.reap(quick, tmp_path, time.monotonic()) is None:
+    while grid.reap(quick, tmp_path, (time.monotonic(), 4096)) is None:
         time.sleep(0.05)
     rows = list(csv.DictReader(open(tmp_path / "process_cpu.csv")))
     assert len(rows) == 2 and rows[0]["returncode"] == "0"
     assert 0.5 <= float(rows[0]["cpu_s"]) < 2.0 and float(rows[0]["wall_s"]) >= 1.0
-    assert float(rows[1]["cpu_s"]) < 0.5
+    assert float(rows[1]["cpu_s"]) < 0.5 and [r["start_step"] for r in rows] == ["0", "4096"]
 
 
 def test_several_tasks_share_one_queue_seed_by_seed(tmp_path, capsys):
