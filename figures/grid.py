@@ -20,7 +20,8 @@ Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only thro
 (`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`, and `process_cpu.csv`:
 the CPU and wall time of each process grid.py ran for the run; checkpoints stay under
 `runs/`). Tetris grids commit `train.csv` instead of their games: a row per 10 updates with the
-games' count, mean and max of each measure (figures/compact.py), 30x smaller. `--collect` refuses to replace a committed run made with other arguments or another budget
+games' count, mean and max of each measure (figures/compact.py): the earlier 3M-placement grid
+went from 16 MB to 4 MB. `--collect` refuses to replace a committed run made with other arguments or another budget
 unless `--force` is given.
 """
 

@@ -439,15 +439,23 @@ def seeds_for_precision(values, target=0.2):
     return n
 
 
+def timed_processes(run):
+    """The run's process_cpu.csv columns (grid.py: a row per process), or None unless grid.py timed
+    every process of the run (its first row starts at step 0)."""
+    if not (run / "process_cpu.csv").exists():
+        return None
+    processes = read_csv(run / "process_cpu.csv")
+    return processes if "start_step" in processes and processes["start_step"][0] == 0 else None
+
+
 def non_training_share(run):
     """The share of a finished run's process CPU that was not training: 1 - its last train_cpu_s
-    (evals.csv) / the CPU of its processes (process_cpu.csv, a row per process grid.py ran).
-    Evaluations, start-up, and steps redone after a resume from a checkpoint. None without the files,
-    or unless grid.py timed every process of the run (its first row starts at step 0)."""
-    if not all((run / n).exists() for n in ("final.json", "evals.csv", "process_cpu.csv")):
+    (evals.csv) / the CPU of its processes (timed_processes). Evaluations, start-up, and steps redone
+    after a resume from a checkpoint. None without final.json, evaluations or every process timed."""
+    if not all((run / n).exists() for n in ("final.json", "evals.csv")):
         return None
-    evals, processes = read_csv(run / "evals.csv"), read_csv(run / "process_cpu.csv")
-    if not evals or "start_step" not in processes or processes["start_step"][0] != 0:
+    evals, processes = read_csv(run / "evals.csv"), timed_processes(run)
+    if not evals or processes is None:
         return None
     return 1 - evals["train_cpu_s"][-1] / processes["cpu_s"].sum()
 
@@ -837,9 +845,7 @@ def cost_table(data):
         if not runs:
             continue
         train = np.array([read_csv(r / "evals.csv")["train_cpu_s"][-1] / 60 for r in runs])
-        timed = [read_csv(r / "process_cpu.csv")["cpu_s"].sum() / 3600 for r in runs
-                 if (r / "process_cpu.csv").exists() and "start_step" in read_csv(r / "process_cpu.csv")
-                 and read_csv(r / "process_cpu.csv")["start_step"][0] == 0]  # every process timed
+        timed = [processes["cpu_s"].sum() / 3600 for processes in map(timed_processes, runs) if processes]
         budgets = sorted({json.loads((r / "args.json").read_text())["total_steps"] for r in runs})
         finished = sum((r / "final.json").exists() for r in runs)
         timed_cell = f"{sum(timed):.1f} ({len(timed)})" if timed else "–"
