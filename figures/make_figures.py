@@ -11,8 +11,10 @@ names do not matter) and writes:
   against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
 - fig09/13/15_*_gamma.png: gamma against training steps, every seed thin and the mean bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
+- fig_move_order.png: mean A(gamma2) - mean A(gamma1) at each move of Eq. 12, in order (which
+  discount moved when);
 - tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
-  the coin-flip table, the meeting point against c, and the choice of SAC's delta;
+  the coin-flip table, the order of the moves, the meeting point against c, and SAC's delta;
 - tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py).
 A task with no runs is skipped with a note.
 """
@@ -659,19 +661,22 @@ def coin_flip_test(run):
     return row
 
 
+COIN_FLIP_GROUPS = [  # (title, task, folder under figures/data): the grids, then the earlier runs
+    ("Tetris", "tetris", "tetris"), ("Episodic arm", "arm_episodic", "arm_episodic"),
+    ("Continuing arm", "arm_continuing", "arm_continuing"),
+    ("Tetris, earlier learner, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
+    ("Tetris, earlier learner, T-step critics (mc)", "tetris", "earlier/tetris"),
+    ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
+    ("Episodic arm (earlier δ)", "arm_episodic", "earlier/arm_episodic"),
+    ("Continuing arm (earlier δ)", "arm_continuing", "earlier/arm_continuing"),
+    ("Episodic arm, the paper's δ (sac_delta)", "arm", "sac_delta/episodic"),
+    ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
+
+
 def coin_flip_groups(data):
     """(title, task, rows) for every group of adaptive runs the committed logs hold."""
-    groups = [("Tetris", "tetris", "tetris"), ("Episodic arm", "arm_episodic", "arm_episodic"),
-              ("Continuing arm", "arm_continuing", "arm_continuing"),  # the grids; then the earlier runs
-              ("Tetris, earlier learner, Eq. 17 critics (td)", "tetris", "tetris_adaptive"),
-              ("Tetris, earlier learner, T-step critics (mc)", "tetris", "earlier/tetris"),
-              ("Tetris c sweep, td", "tetris", "tetris_csweep"), ("Tetris c sweep, mc", "tetris", "ppo_csweep"),
-              ("Episodic arm (earlier δ)", "arm_episodic", "earlier/arm_episodic"),
-              ("Continuing arm (earlier δ)", "arm_continuing", "earlier/arm_continuing"),
-              ("Episodic arm, the paper's δ (sac_delta)", "arm", "sac_delta/episodic"),
-              ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
     return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
-            for title, task, folder in groups if adaptive_runs(data / folder)]
+            for title, task, folder in COIN_FLIP_GROUPS if adaptive_runs(data / folder)]
 
 
 def coin_flip_figure(groups, out):
@@ -718,6 +723,95 @@ def coin_flip_table(groups):
             lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n']} | {r['share']:.2f} | {r['p']:.2g} | "
                          f"{null} | {where} |")
     return "\n".join(lines) + "\n"
+
+
+def move_order(run, draws=NULL_DRAWS, seed=0):
+    """When each discount moved, in one adaptive run: over its two-critic updates where Eq. 12 moved a
+    discount, `order` = P(an update that moved gamma1 up comes after one that moved gamma2 down), the
+    Mann-Whitney AUC of their positions (0.5 when they are interleaved at random, 1 when every gamma2
+    move comes first), with a two-sided permutation p-value: under the coin-flip null the signs are
+    exchangeable, so every placement of the gamma1 moves among the moves is equally likely. Also the
+    mean A(gamma1) and A(gamma2) over each kind of move. None for a run without the advantage means."""
+    up = run["updates"]
+    if "adv2_mean" not in up:
+        return None
+    two = ~np.isnan(up["adv2_mean"])
+    a1, a2 = up["adv1_mean"][two], up["adv2_mean"][two]
+    moved = a1 != a2
+    gamma1_up, a1, a2 = (a1 < a2)[moved], a1[moved], a2[moved]
+    n, n1 = len(gamma1_up), int(gamma1_up.sum())
+    if n1 == 0 or n1 == n:
+        return None
+    pairs = n1 * (n - n1)
+    order = (np.flatnonzero(gamma1_up).sum() - n1 * (n1 - 1) / 2) / pairs  # pairs (gamma2 move, later gamma1 move)
+    rng = np.random.default_rng(seed)
+    placed = rng.random((draws, n)).argsort(1)[:, :n1]  # random positions of n1 gamma1 moves among n
+    null = (placed.sum(1) - n1 * (n1 - 1) / 2) / pairs
+    p = min(1.0, 2 * min((null >= order - 1e-12).mean(), (null <= order + 1e-12).mean()))
+    return dict(seed=run["seed"], c=run["c"], n1=n1, n2=n - n1, order=float(order), p=float(p),
+                gamma2_moves=(float(a1[~gamma1_up].mean()), float(a2[~gamma1_up].mean())),
+                gamma1_moves=(float(a1[gamma1_up].mean()), float(a2[gamma1_up].mean())),
+                gap=(a2 - a1), gamma1_up=gamma1_up)
+
+
+def move_order_table(data):
+    lines = ["### When does each discount move?", "",
+             "Per adaptive run, over the two-critic updates (PPO) or adaptation intervals (SAC) in which Eq. 12 moved "
+             "a discount: how many moved γ2 down and γ1 up; the order, P(a γ1 move comes after a γ2 move) (0.5 when "
+             "they are interleaved as a coin flip would, 1 when every γ2 move comes first) with its two-sided "
+             f"permutation p-value ({NULL_DRAWS:,} random placements); and the mean A(γ1), A(γ2) over each kind of "
+             "move. For PPO a batch's mean advantage is its critic's mean error against its own λ-return: "
+             "negative when the critic over-estimates, positive when it lags behind.", "",
+             "| runs | seed | c | γ2 moves | γ1 moves | order | p (order) | A(γ1), A(γ2) when γ2 moved | "
+             "A(γ1), A(γ2) when γ1 moved |", "|---|---|---|---|---|---|---|---|---|"]
+    found = []
+    for title, task, rows in move_order_groups(data):
+        for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
+            found.append(r)
+            lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n2']} | {r['n1']} | {r['order']:.2f} | "
+                         f"{fmt_permutation_p(r['p'])} | {r['gamma2_moves'][0]:+.3f}, {r['gamma2_moves'][1]:+.3f} | "
+                         f"{r['gamma1_moves'][0]:+.3f}, {r['gamma1_moves'][1]:+.3f} |")
+    return "\n".join(lines) + "\n" if found else ""
+
+
+def fmt_permutation_p(p, draws=NULL_DRAWS):
+    return f"< {1 / draws:g}" if p == 0 else f"{p:.2g}"  # no random placement was as extreme
+
+
+def move_order_groups(data):
+    """(title, task, move_order rows) for the groups of coin_flip_groups whose runs log advantage means."""
+    groups = []
+    for title, task, folder in COIN_FLIP_GROUPS:
+        rows = [r for r in (move_order(run) for run in adaptive_runs(data / folder)) if r is not None]
+        groups += [(title, task, rows)] if rows else []
+    return groups
+
+
+def move_order_figure(groups, out):
+    """Per task (its grid, else its earlier runs): mean A(gamma2) - mean A(gamma1) at each move, in the
+    order the moves came, one line per seed; above 0 Eq. 12 moved gamma1 up, below 0 gamma2 down."""
+    main = [next(g for g in groups if g[1] == task and "sweep" not in g[0]) for task in PAPER_MEETING
+            if any(g[1] == task for g in groups)]
+    if not main:
+        return
+    fig, axes = plt.subplots(1, len(main), figsize=(3.6 * len(main), 3.2), squeeze=False)
+    for ax, (title, task, rows) in zip(axes[0], main):
+        for r in sorted(rows, key=lambda r: r["seed"]):
+            x = np.arange(1, len(r["gap"]) + 1) / len(r["gap"])
+            ax.plot(x, r["gap"], lw=1, color=plt.cm.tab10((r["seed"] - 1) % 10), label=f"seed {r['seed']}")
+        ax.axhline(0, color="black", lw=0.8)
+        ax.set_yscale("symlog", linthresh=0.01)
+        ax.set(title=f"{title}, {seed_count(len(rows))}", xlabel="share of the run's moves, in order",
+               ylabel="mean A(γ2) − mean A(γ1)")
+        ax.text(0.02, 0.97, "γ1 moves up", transform=ax.transAxes, va="top", fontsize=8)
+        ax.text(0.02, 0.03, "γ2 moves down", transform=ax.transAxes, va="bottom", fontsize=8)
+    fig.suptitle("Each move of Eq. 12 as it came (no smoothing; y: symmetric log, linear within ±0.01)", fontsize=9)
+    most = max(range(len(main)), key=lambda i: len(main[i][2]))  # the panel with the most seeds labels them all
+    handles, labels = axes[0][most].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    fig.savefig(out / "fig_move_order.png", dpi=120)
+    plt.close(fig)
 
 
 def csweep_table(data):
@@ -920,6 +1014,10 @@ def main(argv=None):
     if groups:
         coin_flip_figure(groups, args.out)
         tables.append(coin_flip_table(groups))
+    order_groups = move_order_groups(args.data)
+    if order_groups:
+        move_order_figure(order_groups, args.out)
+        tables.append(move_order_table(args.data))
     tables += [csweep_table(args.data), delta_table(args.data / "sac_delta")]
     (args.out / "tables.md").write_text("\n".join(t for t in tables if t))
     print(f"wrote figures and tables.md under {args.out}")

@@ -162,6 +162,28 @@ def test_null_model_steps_follow_sigma_and_stop_at_the_gap():
         mf.null_meeting_points([1.0, 1.0], 0.01, 0.5, 0.99)  # the logged sigmas end too soon
 
 
+def move_order_run(gamma1_up, seed=1):
+    """An adaptive run's updates whose Eq. 12 signs are `gamma1_up` (True: mean A(gamma1) < mean A(gamma2)),
+    then one update with a single critic (NaN), as after the meeting."""
+    gap = np.where(np.asarray(gamma1_up), 0.1, -0.2)
+    adv1 = np.zeros(len(gap) + 1)
+    return dict(seed=seed, c=0.01, updates={"adv1_mean": adv1, "adv2_mean": np.append(gap, np.nan)})
+
+
+def test_move_order_by_hand():
+    first = mf.move_order(move_order_run([False] * 4 + [True] * 6))  # every gamma2 move first
+    assert (first["n2"], first["n1"], first["order"]) == (4, 6, 1.0)
+    assert first["p"] == pytest.approx(2 / math.comb(10, 4), abs=0.002)  # 1 placement in 210, either tail
+    assert first["gamma2_moves"] == pytest.approx((0.0, -0.2)) and first["gamma1_moves"] == pytest.approx((0.0, 0.1))
+    assert mf.move_order(move_order_run([True] * 6 + [False] * 4))["order"] == 0.0
+    # pairs (gamma2 move, later gamma1 move) over all pairs: positions 0 and 3 are gamma2's; gamma1's 1, 2, 4
+    assert mf.move_order(move_order_run([False, True, True, False, True]))["order"] == pytest.approx(4 / 6)
+    mixed = mf.move_order(move_order_run(np.random.default_rng(3).random(400) < 0.5))
+    assert abs(mixed["order"] - 0.5) < 0.05 and mixed["p"] > 0.05  # a coin flip interleaves them
+    assert mf.move_order(move_order_run([True] * 5)) is None  # gamma2 never moved: no order to measure
+    assert mf.move_order(dict(seed=1, c=0.01, updates={"gamma1": np.ones(3)})) is None  # gammas only
+
+
 def test_binomial_p_value_by_hand():
     assert mf.binomial_p_two_sided(5, 10) == 1.0
     assert mf.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
