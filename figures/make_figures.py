@@ -25,6 +25,7 @@ import csv
 import gzip
 import json
 import math
+import re
 from pathlib import Path
 
 import matplotlib
@@ -986,13 +987,49 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     return text, (eval_scores(finished), finals) if finished else None
 
 
+COPY = re.compile(r'(<!-- copied by make_figures\.py --readme from (\S+), "([^"]+)" -->\n)(.*?)(<!-- end of copy -->)', re.S)
+
+
+def markdown_section(text, heading):
+    """The lines under the heading named `heading` (any level), up to the next heading; None if absent."""
+    lines = text.splitlines()
+    starts = [i for i, line in enumerate(lines) if line.lstrip("#").strip() == heading and line.startswith("#")]
+    if not starts:
+        return None
+    body = []
+    for line in lines[starts[0] + 1:]:
+        if line.startswith("#"):
+            break
+        body.append(line)
+    return "\n".join(body).strip("\n") + "\n"
+
+
+def sync_readme(text, root):
+    """`text` with every marked block replaced by the section it names, read from the file under `root`
+    (the repository): the README's tables are then the script's, word for word. Raises ValueError naming
+    a block whose file or section is missing."""
+    def copy(match):
+        head, path, heading, _, tail = match.groups()
+        source = root / path
+        section = markdown_section(source.read_text(), heading) if source.exists() else None
+        if section is None:
+            raise ValueError(f'README block from {path}, "{heading}": no such section')
+        return head + section + tail
+    return COPY.sub(copy, text)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="Make the paper's figures and tables from committed run logs.")
     parser.add_argument("--data", type=Path, default=HERE / "data", help="folder with one sub-folder per task")
     parser.add_argument("--out", type=Path, default=HERE, help="where the PNGs and tables.md go")
     parser.add_argument("--episode-axis", action="store_true",
                         help="also draw Figures 8, 12, 14 against training episodes, as the paper (*_episodes.png)")
+    parser.add_argument("--readme", type=Path, nargs="?", const=HERE.parent / "README.md", default=None,
+                        help="then refresh the README's marked copies of tables.md and pilot.md sections "
+                             "(default file: the repository's README.md)")
     args = parser.parse_args(argv)
+    if args.readme and args.out.resolve() != HERE:
+        parser.error("--readme copies the tables from figures/ itself, so it goes with the default --out")
     args.out.mkdir(parents=True, exist_ok=True)
     toy_figures(args.out)
     print(f"toy examples: crossover γ = {crossover_gamma():.6f} (closed form {(5 ** 0.5 - 1) / 2:.6f})")
@@ -1024,6 +1061,12 @@ def main(argv=None):
     tetris_search.main(["--data", str(args.data / "tetris_search"), "--out", str(args.out)])
     import pilot  # this folder; imported here because it reads runs with this module's helpers
     pilot.main(["--data", str(args.data), "--out", str(args.out)])
+    if args.readme:
+        try:
+            args.readme.write_text(sync_readme(args.readme.read_text(), HERE.parent))
+        except (OSError, ValueError) as error:
+            raise SystemExit(f"make_figures.py: --readme: {error}")
+        print(f"refreshed the copied tables in {args.readme}")
 
 
 if __name__ == "__main__":

@@ -346,3 +346,25 @@ def test_non_training_share_from_the_grids_process_times(tmp_path):
     assert mf.non_training_share(tmp_path) == pytest.approx(0.1)  # stopped, resumed: both processes timed
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,60.0,61,3\n")
     assert mf.non_training_share(tmp_path) is None  # the first process was not timed
+
+
+# ---- the README's copies of the script's tables ---------------------------------------------------
+def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path):
+    (tmp_path / "figures").mkdir()
+    (tmp_path / "figures" / "t.md").write_text("# T\n\n### A\n\n| a |\n|---|\n| 1 |\n\n### B\n\nb\n")
+    block = '<!-- copied by make_figures.py --readme from figures/t.md, "{}" -->\nstale\n<!-- end of copy -->'
+    text = "intro\n" + block.format("A") + "\nmiddle\n" + block.format("B") + "\nend\n"
+    synced = mf.sync_readme(text, tmp_path)
+    assert synced == ("intro\n" + block.format("A").replace("stale\n", "| a |\n|---|\n| 1 |\n") + "\nmiddle\n"
+                      + block.format("B").replace("stale\n", "b\n") + "\nend\n")
+    assert mf.sync_readme(synced, tmp_path) == synced
+    with pytest.raises(ValueError, match='figures/t.md, "C"'):
+        mf.sync_readme(block.format("C"), tmp_path)
+
+
+def test_the_readme_tables_are_the_committed_script_output():
+    """Every marked table in README.md is word for word the section of tables.md or pilot.md it names:
+    run `python figures/make_figures.py --readme` after collecting runs."""
+    readme = (ROOT / "README.md").read_text()
+    assert mf.COPY.search(readme), "README.md has no copied tables"
+    assert mf.sync_readme(readme, ROOT) == readme, "README.md is behind figures/: run make_figures.py --readme"
