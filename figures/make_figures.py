@@ -706,8 +706,8 @@ def coin_flip_figure(groups, out):
     plt.close(fig)
 
 
-def coin_flip_table(groups):
-    lines = ["### Is the meeting point a coin flip?", "",
+def coin_flip_table(groups, which=""):
+    lines = [f"### Is the meeting point a coin flip?{which}", "",
              "Per adaptive run: the two-critic updates (PPO) or adaptation intervals (SAC), the share of them with "
              "mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided binomial p-value against 1/2, the meeting γ1, "
              f"and where it falls among {NULL_DRAWS:,} meeting points of Eq. 12 replayed with the run's own σ sequence "
@@ -755,8 +755,8 @@ def move_order(run, draws=NULL_DRAWS, seed=0):
                 gap=(a2 - a1), gamma1_up=gamma1_up)
 
 
-def move_order_table(data):
-    lines = ["### When does each discount move?", "",
+def move_order_table(groups, which=""):
+    lines = [f"### When does each discount move?{which}", "",
              "Per adaptive run, over the two-critic updates (PPO) or adaptation intervals (SAC) in which Eq. 12 moved "
              "a discount: how many moved γ2 down and γ1 up; the order, P(a γ1 move comes after a γ2 move) (0.5 when "
              "they are interleaved as a coin flip would, 1 when every γ2 move comes first) with its two-sided "
@@ -766,7 +766,7 @@ def move_order_table(data):
              "| runs | seed | c | γ2 moves | γ1 moves | order | p (order) | A(γ1), A(γ2) when γ2 moved | "
              "A(γ1), A(γ2) when γ1 moved |", "|---|---|---|---|---|---|---|---|---|"]
     found = []
-    for title, task, rows in move_order_groups(data):
+    for title, task, rows in groups:
         for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
             found.append(r)
             lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n2']} | {r['n1']} | {r['order']:.2f} | "
@@ -930,8 +930,8 @@ def cost_table(data):
              "Training CPU: each run's last train_cpu_s in evals.csv (evaluations excluded). Process CPU: grid.py's "
              "process_cpu.csv, a row per process (start-up, evaluations and checkpoints included), for the runs "
              "it timed.", "",
-             "| grid | runs (finished) | budget | training CPU-min per run, median [min, max] | training core-hours | "
-             "process core-hours (runs timed) |", "|---|---|---|---|---|---|"]
+             "| grid | runs (finished) | budget | training CPU-min per finished run, median [min, max] | "
+             "training core-hours, all runs so far | process core-hours (runs timed) |", "|---|---|---|---|---|---|"]
     for task in TASKS:
         runs = sorted(p for p in (data / task).iterdir() if (p / "evals.csv").exists()) if (data / task).is_dir() else []
         if not runs:
@@ -940,13 +940,14 @@ def cost_table(data):
         if not runs:
             continue
         train = np.array([read_csv(r / "evals.csv")["train_cpu_s"][-1] / 60 for r in runs])
+        done = np.array([(r / "final.json").exists() for r in runs])
         timed = [processes["cpu_s"].sum() / 3600 for processes in map(timed_processes, runs) if processes]
         budgets = sorted({json.loads((r / "args.json").read_text())["total_steps"] for r in runs})
-        finished = sum((r / "final.json").exists() for r in runs)
+        per_run = (f"{np.median(train[done]):.1f} [{train[done].min():.1f}, {train[done].max():.1f}]"
+                   if done.any() else "–")  # a cut-off run's CPU so far is not a run's cost
         timed_cell = f"{sum(timed):.1f} ({len(timed)})" if timed else "–"
-        lines.append(f"| {task} | {len(runs)} ({finished}) | {', '.join(f'{b:,}' for b in budgets)} | "
-                     f"{np.median(train):.1f} [{train.min():.1f}, {train.max():.1f}] | {train.sum() / 60:.1f} | "
-                     f"{timed_cell} |")
+        lines.append(f"| {task} | {len(runs)} ({done.sum()}) | {', '.join(f'{b:,}' for b in budgets)} | "
+                     f"{per_run} | {train.sum() / 60:.1f} | {timed_cell} |")
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
@@ -1047,14 +1048,16 @@ def main(argv=None):
             ["# Tables 2-4 of the earlier grids", "", "Made by `python figures/make_figures.py` from "
              "`figures/data/earlier/`: the grids of the code before the Tetris learner search (the tanh MLP "
              "learner) and before SAC's δ of issue 11, at 3M placements and 60k steps.", "", *earlier]))
-    groups = coin_flip_groups(args.data)
-    if groups:
-        coin_flip_figure(groups, args.out)
-        tables.append(coin_flip_table(groups))
-    order_groups = move_order_groups(args.data)
-    if order_groups:
-        move_order_figure(order_groups, args.out)
-        tables.append(move_order_table(args.data))
+    flips, orders = coin_flip_groups(args.data), move_order_groups(args.data)
+    if flips:  # one panel per task: its grid where it has one, else its earlier runs
+        coin_flip_figure(flips, args.out)
+        move_order_figure(orders, args.out)
+    grids = {title for title, _, folder in COIN_FLIP_GROUPS if folder in TASKS}
+    for which, ours in ((" (the grids)", True), (" (earlier runs)", False)):  # tables.md: the grids first
+        if [g for g in flips if (g[0] in grids) == ours]:
+            tables.append(coin_flip_table([g for g in flips if (g[0] in grids) == ours], which))
+        if [g for g in orders if (g[0] in grids) == ours]:
+            tables.append(move_order_table([g for g in orders if (g[0] in grids) == ours], which))
     tables += [csweep_table(args.data), delta_table(args.data / "sac_delta")]
     (args.out / "tables.md").write_text("\n".join(t for t in tables if t))
     print(f"wrote figures and tables.md under {args.out}")
