@@ -29,6 +29,8 @@ import re
 from pathlib import Path
 
 import matplotlib
+import matplotlib.colors
+import matplotlib.patches
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -727,60 +729,67 @@ def coin_flip_table(groups, which=""):
 
 
 def move_order(run, draws=NULL_DRAWS, seed=0):
-    """When each discount moved, in one adaptive run: over its two-critic updates where Eq. 12 moved a
-    discount, `order` = P(an update that moved gamma1 up comes after one that moved gamma2 down), the
-    Mann-Whitney AUC of their positions (0.5 when they are interleaved at random, 1 when every gamma2
-    move comes first), with a two-sided permutation p-value: under the coin-flip null the signs are
-    exchangeable, so every placement of the gamma1 moves among the moves is equally likely. Also the
-    mean A(gamma1) and A(gamma2) over each kind of move. None for a run without the advantage means."""
+    """When each discount moved, in one adaptive run, over its two-critic updates where Eq. 12 moved one:
+    - `lead`: how many moves in a row, from the first, moved gamma2 down; `gamma2_lead`: gamma2 after
+      them; `lead_p`: the chance of a lead that long if the signs were exchangeable (the coin-flip
+      null, given the run's counts): C(n2, lead) / C(n, lead);
+    - `order`: P(a gamma1 move comes after a gamma2 move), the Mann-Whitney AUC of their positions
+      (0.5 interleaved at random, 1 every gamma2 move first), with a two-sided permutation p-value
+      from `draws` random placements of the gamma1 moves among the moves (+1 in numerator and
+      denominator, so never 0);
+    - the mean A(gamma1) and A(gamma2) over each kind of move.
+    Every row has `moves` (True: gamma1 moved up); the rest is None where only one discount moved.
+    None for a run that logged no advantage means (the old c sweep's gammas_*.csv)."""
     up = run["updates"]
     if "adv2_mean" not in up:
         return None
     two = ~np.isnan(up["adv2_mean"])
-    a1, a2 = up["adv1_mean"][two], up["adv2_mean"][two]
+    a1, a2, gamma2 = up["adv1_mean"][two], up["adv2_mean"][two], up["gamma2"][two]
     moved = a1 != a2
-    gamma1_up, a1, a2 = (a1 < a2)[moved], a1[moved], a2[moved]
+    gamma1_up, a1, a2, gamma2 = (a1 < a2)[moved], a1[moved], a2[moved], gamma2[moved]
     n, n1 = len(gamma1_up), int(gamma1_up.sum())
+    row = dict(seed=run["seed"], c=run["c"], n1=n1, n2=n - n1, moves=gamma1_up, lead=None)
     if n1 == 0 or n1 == n:
-        return None
+        return row
+    lead = int(np.argmax(gamma1_up))  # the first gamma1 move's position = the gamma2 moves before it
     pairs = n1 * (n - n1)
     order = (np.flatnonzero(gamma1_up).sum() - n1 * (n1 - 1) / 2) / pairs  # pairs (gamma2 move, later gamma1 move)
-    rng = np.random.default_rng(seed)
-    placed = rng.random((draws, n)).argsort(1)[:, :n1]  # random positions of n1 gamma1 moves among n
+    placed = np.random.default_rng(seed).random((draws, n)).argsort(1)[:, :n1]  # n1 random positions among n
     null = (placed.sum(1) - n1 * (n1 - 1) / 2) / pairs
-    p = min(1.0, 2 * min((null >= order - 1e-12).mean(), (null <= order + 1e-12).mean()))
-    return dict(seed=run["seed"], c=run["c"], n1=n1, n2=n - n1, order=float(order), p=float(p),
-                gamma2_moves=(float(a1[~gamma1_up].mean()), float(a2[~gamma1_up].mean())),
-                gamma1_moves=(float(a1[gamma1_up].mean()), float(a2[gamma1_up].mean())),
-                gap=(a2 - a1), gamma1_up=gamma1_up)
+    extreme = min((null >= order - 1e-12).sum(), (null <= order + 1e-12).sum())
+    row.update(lead=lead, gamma2_lead=float(gamma2[lead - 1]) if lead else run["gamma2_init"],
+               lead_p=math.comb(n - n1, lead) / math.comb(n, lead), order=float(order),
+               p=min(1.0, 2 * (1 + extreme) / (draws + 1)),
+               gamma2_moves=(float(a1[~gamma1_up].mean()), float(a2[~gamma1_up].mean())),
+               gamma1_moves=(float(a1[gamma1_up].mean()), float(a2[gamma1_up].mean())))
+    return row
 
 
 def move_order_table(groups, which=""):
     lines = [f"### When does each discount move?{which}", "",
              "Per adaptive run, over the two-critic updates (PPO) or adaptation intervals (SAC) in which Eq. 12 moved "
-             "a discount: how many moved γ2 down and γ1 up; the order, P(a γ1 move comes after a γ2 move) (0.5 when "
-             "they are interleaved as a coin flip would, 1 when every γ2 move comes first) with its two-sided "
-             f"permutation p-value ({NULL_DRAWS:,} random placements); and the mean A(γ1), A(γ2) over each kind of "
-             "move. For PPO a batch's mean advantage is its critic's mean error against its own λ-return: "
-             "negative when the critic over-estimates, positive when it lags behind.", "",
-             "| runs | seed | c | γ2 moves | γ1 moves | order | p (order) | A(γ1), A(γ2) when γ2 moved | "
-             "A(γ1), A(γ2) when γ1 moved |", "|---|---|---|---|---|---|---|---|---|"]
-    found = []
+             "a discount. γ2 moves, γ1 moves: how many of each. Lead: the γ2 moves before γ1's first, and γ2 after "
+             "them; p (lead): the chance of a lead that long if the moves came in random order (the coin-flip null, "
+             "given the counts). Order: P(a γ1 move comes after a γ2 move), 0.5 when they are interleaved at random "
+             f"and 1 when every γ2 move comes first, with its two-sided permutation p-value ({NULL_DRAWS:,} random "
+             "placements). Then the mean A(γ1), A(γ2) over each kind of move. For PPO (GAE, λ = 1 here) a batch's "
+             "mean advantage is its critic's mean error against the T-step return bootstrapped from its own V(s_T): "
+             "negative when the critic over-estimates, positive when it lags; returns scale with 1/(1−γ), so A(γ2) "
+             "is larger in size either way. Meeting γ1 is in the coin-flip table.", "",
+             "| runs | seed | c | γ2 moves | γ1 moves | lead: moves, γ2 after | p (lead) | order | p (order) | "
+             "A(γ1), A(γ2) when γ2 moved | A(γ1), A(γ2) when γ1 moved |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for title, task, rows in groups:
         for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
-            found.append(r)
-            lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n2']} | {r['n1']} | {r['order']:.2f} | "
-                         f"{fmt_permutation_p(r['p'])} | {r['gamma2_moves'][0]:+.3f}, {r['gamma2_moves'][1]:+.3f} | "
-                         f"{r['gamma1_moves'][0]:+.3f}, {r['gamma1_moves'][1]:+.3f} |")
-    return "\n".join(lines) + "\n" if found else ""
-
-
-def fmt_permutation_p(p, draws=NULL_DRAWS):
-    return f"< {1 / draws:g}" if p == 0 else f"{p:.2g}"  # no random placement was as extreme
+            cells = ("– | – | – | – | – | –" if r["lead"] is None else
+                     f"{r['lead']}, {r['gamma2_lead']:.4f} | {r['lead_p']:.2g} | {r['order']:.2f} | {r['p']:.2g} | "
+                     f"{r['gamma2_moves'][0]:+.3f}, {r['gamma2_moves'][1]:+.3f} | "
+                     f"{r['gamma1_moves'][0]:+.3f}, {r['gamma1_moves'][1]:+.3f}")
+            lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n2']} | {r['n1']} | {cells} |")
+    return "\n".join(lines) + "\n" if len(lines) > 4 else ""
 
 
 def move_order_groups(data):
-    """(title, task, move_order rows) for the groups of coin_flip_groups whose runs log advantage means."""
+    """(title, task, move_order rows) for the groups of COIN_FLIP_GROUPS whose runs log advantage means."""
     groups = []
     for title, task, folder in COIN_FLIP_GROUPS:
         rows = [r for r in (move_order(run) for run in adaptive_runs(data / folder)) if r is not None]
@@ -789,29 +798,39 @@ def move_order_groups(data):
 
 
 def move_order_figure(groups, out):
-    """Per task (its grid, else its earlier runs): mean A(gamma2) - mean A(gamma1) at each move, in the
-    order the moves came, one line per seed; above 0 Eq. 12 moved gamma1 up, below 0 gamma2 down."""
-    main = [next(g for g in groups if g[1] == task and "sweep" not in g[0]) for task in PAPER_MEETING
-            if any(g[1] == task for g in groups)]
-    if not main:
+    """One panel per group (each task's grid, else its earlier runs, and the earlier Tetris critics):
+    a strip per seed of Eq. 12's moves in the order they came, gamma2 down blue, gamma1 up red."""
+    path = out / "fig_move_order.png"
+    titles = {g[0] for g in groups}
+    wanted = ["Tetris", "Tetris, earlier learner, Eq. 17 critics (td)", "Tetris, earlier learner, T-step critics (mc)",
+              "Episodic arm" if "Episodic arm" in titles else "Episodic arm (earlier δ)",
+              "Continuing arm" if "Continuing arm" in titles else "Continuing arm (earlier δ)"]
+    panels = [g for name in wanted for g in groups if g[0] == name]
+    if not panels:
+        path.unlink(missing_ok=True)  # no stale figure from other data
         return
-    fig, axes = plt.subplots(1, len(main), figsize=(3.6 * len(main), 3.2), squeeze=False)
-    for ax, (title, task, rows) in zip(axes[0], main):
-        for r in sorted(rows, key=lambda r: r["seed"]):
-            x = np.arange(1, len(r["gap"]) + 1) / len(r["gap"])
-            ax.plot(x, r["gap"], lw=1, color=plt.cm.tab10((r["seed"] - 1) % 10), label=f"seed {r['seed']}")
-        ax.axhline(0, color="black", lw=0.8)
-        ax.set_yscale("symlog", linthresh=0.01)
-        ax.set(title=f"{title}, {seed_count(len(rows))}", xlabel="share of the run's moves, in order",
-               ylabel="mean A(γ2) − mean A(γ1)")
-        ax.text(0.02, 0.97, "γ1 moves up", transform=ax.transAxes, va="top", fontsize=8)
-        ax.text(0.02, 0.03, "γ2 moves down", transform=ax.transAxes, va="bottom", fontsize=8)
-    fig.suptitle("Each move of Eq. 12 as it came (no smoothing; y: symmetric log, linear within ±0.01)", fontsize=9)
-    most = max(range(len(main)), key=lambda i: len(main[i][2]))  # the panel with the most seeds labels them all
-    handles, labels = axes[0][most].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
-    fig.savefig(out / "fig_move_order.png", dpi=120)
+    cols = min(3, len(panels))
+    rows_n = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 2.4 * rows_n + 0.6), squeeze=False)
+    colours = matplotlib.colors.ListedColormap(["tab:blue", "tab:red"])
+    for ax, (title, _, rows) in zip(axes.flat, panels):
+        rows = sorted(rows, key=lambda r: r["seed"])
+        strips = np.full((len(rows), max(len(r["moves"]) for r in rows)), np.nan)
+        for i, r in enumerate(rows):
+            strips[i, :len(r["moves"])] = r["moves"]
+        ax.imshow(strips, aspect="auto", cmap=colours, vmin=0, vmax=1, interpolation="nearest")
+        ax.set(title=title, xlabel="moves of Eq. 12, in order", yticks=range(len(rows)),
+               yticklabels=[f"seed {r['seed']}" for r in rows])
+        ax.title.set_fontsize(9)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    handles = [matplotlib.patches.Patch(color="tab:blue", label="γ2 moved down: mean A(γ1) > mean A(γ2)"),
+               matplotlib.patches.Patch(color="tab:red", label="γ1 moved up: mean A(γ1) < mean A(γ2)")]
+    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.suptitle("Eq. 12's moves in the order they came, one strip per seed (no smoothing)", fontsize=10)
+    height = 2.4 * rows_n + 0.6
+    fig.tight_layout(rect=(0, 0.35 / height, 1, 1 - 0.3 / height))
+    fig.savefig(path, dpi=120)
     plt.close(fig)
 
 

@@ -164,24 +164,32 @@ def test_null_model_steps_follow_sigma_and_stop_at_the_gap():
 
 def move_order_run(gamma1_up, seed=1):
     """An adaptive run's updates whose Eq. 12 signs are `gamma1_up` (True: mean A(gamma1) < mean A(gamma2)),
-    then one update with a single critic (NaN), as after the meeting."""
-    gap = np.where(np.asarray(gamma1_up), 0.1, -0.2)
-    adv1 = np.zeros(len(gap) + 1)
-    return dict(seed=seed, c=0.01, updates={"adv1_mean": adv1, "adv2_mean": np.append(gap, np.nan)})
+    with gamma2 as Eq. 12 leaves it (c = 0.01, sigma = 1), then one update with a single critic (NaN)."""
+    gamma1_up = np.asarray(gamma1_up, bool)
+    gap = np.where(gamma1_up, 0.1, -0.2)
+    gamma2 = 0.99 - 0.01 * np.cumsum(~gamma1_up)
+    return dict(seed=seed, c=0.01, gamma1_init=0.5, gamma2_init=0.99,
+                updates={"adv1_mean": np.zeros(len(gap) + 1), "adv2_mean": np.append(gap, np.nan),
+                         "gamma2": np.append(gamma2, gamma2[-1])})
 
 
 def test_move_order_by_hand():
     first = mf.move_order(move_order_run([False] * 4 + [True] * 6))  # every gamma2 move first
-    assert (first["n2"], first["n1"], first["order"]) == (4, 6, 1.0)
-    assert first["p"] == pytest.approx(2 / math.comb(10, 4), abs=0.002)  # 1 placement in 210, either tail
+    assert (first["n2"], first["n1"], first["order"], first["lead"]) == (4, 6, 1.0, 4)
+    assert first["gamma2_lead"] == pytest.approx(0.95)
+    assert first["lead_p"] == pytest.approx(1 / math.comb(10, 4))  # the 4 gamma2 moves in front: 1 order in 210
+    assert first["p"] == pytest.approx(2 / math.comb(10, 4), abs=0.003)  # either tail, 10,000 placements
     assert first["gamma2_moves"] == pytest.approx((0.0, -0.2)) and first["gamma1_moves"] == pytest.approx((0.0, 0.1))
-    assert mf.move_order(move_order_run([True] * 6 + [False] * 4))["order"] == 0.0
+    last = mf.move_order(move_order_run([True] * 6 + [False] * 4))
+    assert (last["order"], last["lead"], last["gamma2_lead"], last["lead_p"]) == (0.0, 0, 0.99, 1.0)
     # pairs (gamma2 move, later gamma1 move) over all pairs: positions 0 and 3 are gamma2's; gamma1's 1, 2, 4
     assert mf.move_order(move_order_run([False, True, True, False, True]))["order"] == pytest.approx(4 / 6)
     mixed = mf.move_order(move_order_run(np.random.default_rng(3).random(400) < 0.5))
     assert abs(mixed["order"] - 0.5) < 0.05 and mixed["p"] > 0.05  # a coin flip interleaves them
-    assert mf.move_order(move_order_run([True] * 5)) is None  # gamma2 never moved: no order to measure
+    assert mf.move_order(move_order_run([True] * 5))["lead"] is None  # gamma2 never moved: no order to measure
     assert mf.move_order(dict(seed=1, c=0.01, updates={"gamma1": np.ones(3)})) is None  # gammas only
+    table = mf.move_order_table([("toy", "tetris", [first, mf.move_order(move_order_run([True] * 5))])])
+    assert "| toy | 1 | 0.01 | 4 | 6 | 4, 0.9500 | 0.0048 | 1.00 |" in table and "| toy | 1 | 0.01 | 0 | 5 | – |" in table
 
 
 def test_binomial_p_value_by_hand():
@@ -362,7 +370,7 @@ def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path
         mf.sync_readme(block.format("C"), tmp_path)
 
 
-def test_the_readme_tables_are_the_committed_script_output():
+def test_the_readme_tables_are_copies_of_the_committed_tables():
     """Every marked table in README.md is word for word the section of tables.md or pilot.md it names:
     run `python figures/make_figures.py --readme` after collecting runs."""
     readme = (ROOT / "README.md").read_text()
