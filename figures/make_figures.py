@@ -9,7 +9,7 @@ names do not matter) and writes:
 - fig02_toy_continuing.png, fig03_toy_uncertain.png: the paper's toy examples, exact formulas;
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
   against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
-- fig09/13/15_*_gamma.png: gamma against training steps, every seed thin and the mean bold;
+- fig09/13/15_*_gamma.png: gamma against training steps (log axis), every seed thin and the mean bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
 - fig_move_order.png: mean A(gamma2) - mean A(gamma1) at each move of Eq. 12, in order (which
   discount moved when);
@@ -539,7 +539,9 @@ def gamma_figure(task, runs, out):
         if setting.startswith("adaptive"):
             ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0), color=c, lw=2,
                     ls="--", label=f"{label(setting)} γ2")
-    ax.set(xlabel="env steps", ylabel="γ", title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
+    ax.set_xscale("log")  # the discounts meet within the first few percent of a run: a linear axis hides it
+    ax.set(xlabel="env steps (log scale)", ylabel="γ",
+           title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(out / TASKS[task][2], dpi=120)
