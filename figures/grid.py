@@ -4,6 +4,7 @@
     python figures/grid.py arm_episodic            # SAC, episodic arm: Fig. 12, 13, Table 3
     python figures/grid.py arm_continuing          # SAC, continuing arm: Fig. 14, 15, Table 4
     python figures/grid.py tetris arm_episodic arm_continuing   # all three in one queue, seed by seed
+    python figures/grid.py arm_continuing tetris --order task   # one queue, the first task's grid first
     python figures/grid.py tetris --print-commands > cmds.txt   # one line per run, from the repo root:
     parallel -j 8 < cmds.txt                                   # GNU parallel, or a job array's lines
 
@@ -222,6 +223,8 @@ def main(argv=None):
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
     parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="the agents' --device")
+    parser.add_argument("--order", default="seed", choices=["seed", "task"],
+                        help="several tasks: queue seed by seed across them, or task by task in the order given")
     parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
                         help="copy the logs of every run so far (finished or not) to figures/data/<task>, run nothing")
@@ -239,9 +242,12 @@ def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     tasks = list(dict.fromkeys(args.tasks))  # each once, in the order given
-    # seed-major across the tasks: grids cut short still hold every setting of every task at their first seeds
-    runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
-            for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device)]
+    if args.order == "seed":  # a queue cut short holds every setting of every task at its first seeds
+        runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
+                for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device)]
+    else:  # "task": a queue cut short holds the whole grids of the first tasks
+        runs = [(run_dir, cmd) for task in tasks
+                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device)]
     budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"] for run_dir, _ in runs}
     if args.collect:
         present = [run_dir for run_dir, _ in runs if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged

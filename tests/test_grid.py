@@ -127,3 +127,13 @@ def test_several_tasks_share_one_queue_seed_by_seed(tmp_path, capsys):
     budgets = [grid.GRIDS[task]["total_steps"] for task in ("tetris", "arm_continuing")]
     assert all(f"--total-steps {budgets[0]} " in line for line in lines[:n_tetris])
     assert all(f"--total-steps {budgets[1]} " in line for line in lines[n_tetris:n_tetris + n_arm])
+
+
+def test_order_task_runs_each_grid_whole_in_the_order_given(tmp_path, capsys):
+    grid.main(["arm_continuing", "tetris", "--seeds", "2", "--order", "task", "--print-commands",
+               "--runs-root", str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    n_tetris, n_arm = len(grid.GRIDS["tetris"]["gammas"]), len(grid.GRIDS["arm_continuing"]["gammas"])
+    order = [(line.split()[1], line.split("--seed ")[1].split()[0]) for line in lines]
+    assert order == ([("sac_adg.py", "1")] * n_arm + [("sac_adg.py", "2")] * n_arm
+                     + [("ppo_adg.py", "1")] * n_tetris + [("ppo_adg.py", "2")] * n_tetris)
