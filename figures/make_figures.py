@@ -11,8 +11,8 @@ names do not matter) and writes:
   against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
 - fig09/13/15_*_gamma.png: gamma against training steps (log axis), every seed thin and the mean bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
-- fig_move_order.png: mean A(gamma2) - mean A(gamma1) at each move of Eq. 12, in order (which
-  discount moved when);
+- fig_move_order.png: Eq. 12's moves in the order they came (gamma2 down or gamma1 up), a strip
+  per seed;
 - tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
   the coin-flip table, the order of the moves, the meeting point against c, and SAC's delta;
 - tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py).
@@ -678,10 +678,16 @@ COIN_FLIP_GROUPS = [  # (title, task, folder under figures/data): the grids, the
     ("Continuing arm, the paper's δ (sac_delta)", "arm", "sac_delta/continuing")]
 
 
-def coin_flip_groups(data):
-    """(title, task, rows) for every group of adaptive runs the committed logs hold."""
-    return [(title, task, [coin_flip_test(r) for r in adaptive_runs(data / folder)])
-            for title, task, folder in COIN_FLIP_GROUPS if adaptive_runs(data / folder)]
+def adaptive_groups(data):
+    """(title, task, adaptive runs) for every group of COIN_FLIP_GROUPS the committed logs hold, each
+    group's logs read once for both the coin-flip and the move-order analyses."""
+    groups = [(title, task, adaptive_runs(data / folder)) for title, task, folder in COIN_FLIP_GROUPS]
+    return [(title, task, runs) for title, task, runs in groups if runs]
+
+
+def coin_flip_groups(groups):
+    """(title, task, coin_flip_test rows) for each of adaptive_groups."""
+    return [(title, task, [coin_flip_test(r) for r in runs]) for title, task, runs in groups]
 
 
 def coin_flip_figure(groups, out):
@@ -790,13 +796,13 @@ def move_order_table(groups, which=""):
     return "\n".join(lines) + "\n" if len(lines) > 4 else ""
 
 
-def move_order_groups(data):
-    """(title, task, move_order rows) for the groups of COIN_FLIP_GROUPS whose runs log advantage means."""
-    groups = []
-    for title, task, folder in COIN_FLIP_GROUPS:
-        rows = [r for r in (move_order(run) for run in adaptive_runs(data / folder)) if r is not None]
-        groups += [(title, task, rows)] if rows else []
-    return groups
+def move_order_groups(groups):
+    """(title, task, move_order rows) for those of adaptive_groups whose runs log advantage means."""
+    found = []
+    for title, task, runs in groups:
+        rows = [r for r in map(move_order, runs) if r is not None]
+        found += [(title, task, rows)] if rows else []
+    return found
 
 
 def move_order_figure(groups, out):
@@ -1069,16 +1075,17 @@ def main(argv=None):
             ["# Tables 2-4 of the earlier grids", "", "Made by `python figures/make_figures.py` from "
              "`figures/data/earlier/`: the grids of the code before the Tetris learner search (the tanh MLP "
              "learner) and before SAC's δ of issue 11, at 3M placements and 60k steps.", "", *earlier]))
-    flips, orders = coin_flip_groups(args.data), move_order_groups(args.data)
+    groups = adaptive_groups(args.data)
+    flips, orders = coin_flip_groups(groups), move_order_groups(groups)
     if flips:  # one panel per task: its grid where it has one, else its earlier runs
         coin_flip_figure(flips, args.out)
         move_order_figure(orders, args.out)
     grids = {title for title, _, folder in COIN_FLIP_GROUPS if folder in TASKS}
     for which, ours in ((" (the grids)", True), (" (earlier runs)", False)):  # tables.md: the grids first
-        if [g for g in flips if (g[0] in grids) == ours]:
-            tables.append(coin_flip_table([g for g in flips if (g[0] in grids) == ours], which))
-        if [g for g in orders if (g[0] in grids) == ours]:
-            tables.append(move_order_table([g for g in orders if (g[0] in grids) == ours], which))
+        these_flips = [g for g in flips if (g[0] in grids) == ours]
+        these_orders = [g for g in orders if (g[0] in grids) == ours]
+        tables += [coin_flip_table(these_flips, which)] if these_flips else []
+        tables += [move_order_table(these_orders, which)] if these_orders else []
     tables += [csweep_table(args.data), delta_table(args.data / "sac_delta")]
     (args.out / "tables.md").write_text("\n".join(t for t in tables if t))
     print(f"wrote figures and tables.md under {args.out}")
