@@ -937,11 +937,13 @@ def claims_table(results):
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"), key=lambda k: np.mean(scores[k]))
             worst = others[0]  # the lowest of the others
-            diff, welch, _, sign = resolved_difference(scores[worst], fixed["fixed0.99"])
-            verdict = ("holds: below every other setting" if sign > 0 else
-                       f"fails: above {label(worst)}" if sign < 0 else
-                       "not resolved: the lowest mean, not resolved from the next" if diff > 0 else
-                       f"not resolved: {label(worst)} has a lower mean")
+            diff, welch, _, _ = resolved_difference(scores[worst], fixed["fixed0.99"])
+            above = [k for k in others if resolved_difference(scores[k], fixed["fixed0.99"])[3] > 0]
+            below = [k for k in others if resolved_difference(scores[k], fixed["fixed0.99"])[3] < 0]
+            verdict = ("holds: below every other setting" if len(above) == len(others) else
+                       f"fails: above {', '.join(label(k) for k in below)}" if below else
+                       f"not resolved: below {len(above)} of {len(others)} other settings, not resolved from "
+                       f"{', '.join(label(k) for k in others if k not in above)}")
             lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 {fmt_interval(fixed['fixed0.99'])}; the lowest "
                          f"of the others, {label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99 {diff:+.3g} "
                          f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")

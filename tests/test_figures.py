@@ -344,6 +344,12 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
     tied = mf.claims_table({"tetris": ({"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}, finals)})
     assert "| not resolved: no fixed γ is resolved from the best |" in tied
+    wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
+    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (wide, finals)}).splitlines()}
+    assert rows["| γ = 0.99 is worst"] == "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75 |"
+    swapped = {"adaptive": scores(10, 2), "fixed0.75": scores(1, 0.1), "fixed0.99": scores(5, 0.1)}
+    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (swapped, finals)}).splitlines()}
+    assert rows["| γ = 0.99 is worst"] == "fails: above γ = 0.75 |"
 
 
 def test_non_training_share_from_the_grids_process_times(tmp_path):
