@@ -565,9 +565,13 @@ def table(task, runs, finals, unfinished, critics):
     lines = [f"### {TASKS[task][3]}", ""]
     if critics:
         named = {t: [label(k) for k in sorted(runs, key=setting_order) if t in critics.get(k, set())] for t in ("td", "mc")}
-        lines += ["Critic targets, from each run's args.json: Eq. 17's r + γ_i V(s') (td, ppo_adg.py's default since "
-                  f"issue 11) for {', '.join(named['td']) or 'no row'}; the T-step return G_t(γ_i) (mc, the code "
-                  f"before; today's `--critic-target mc`) for {', '.join(named['mc']) or 'no row'}.", ""]
+        td = "Eq. 17's one-step target r + γ_i V(s') (td, ppo_adg.py's default)"
+        mc = "the T-step return G_t(γ_i) (mc, `--critic-target mc`, the default of the earlier code)"
+        if not named["mc"] or not named["td"]:
+            lines += [f"Critic targets, from each run's args.json: every row {td if named['td'] else mc}.", ""]
+        else:
+            lines += [f"Critic targets, from each run's args.json: {td} for {', '.join(named['td'])}; {mc} for "
+                      f"{', '.join(named['mc'])}.", ""]
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
@@ -635,7 +639,8 @@ def adaptive_runs(folder):
     found = []
     for path in sorted(folder.glob("gammas_c*_s*.csv")) if folder.is_dir() else []:
         c, seed = path.stem[len("gammas_c"):].split("_s")
-        found.append(dict(seed=int(seed), c=float(c), gamma1_init=0.5, gamma2_init=0.99, updates=read_csv(path)))
+        found.append(dict(seed=int(seed), c=float(c), gamma1_init=0.5, gamma2_init=0.99, total_steps=None,
+                          updates=read_csv(path)))
     if not folder.is_dir():
         return found
     for run in [folder] if (folder / "args.json").exists() else sorted(p for p in folder.iterdir() if p.is_dir()):
@@ -645,21 +650,26 @@ def adaptive_runs(folder):
             if args["gamma"] == "adaptive":
                 found.append(dict(seed=int(args["seed"]), c=float(args.get("c", args.get("adapt_step"))),
                                   gamma1_init=args["gamma1_init"], gamma2_init=args["gamma2_init"],
-                                  updates=read_csv(updates)))
+                                  total_steps=args.get("total_steps"), updates=read_csv(updates)))
     return found
 
 
 def coin_flip_test(run):
     """One run's row: two-critic updates, the share with mean A(gamma1) < mean A(gamma2) and its
-    two-sided binomial p-value, the meeting gamma1 and its percentile among the null's meeting points."""
+    two-sided binomial p-value, the meeting gamma1, the env step it met at (and its share of the run's
+    budget) and its percentile among the null's meeting points."""
     up = run["updates"]
     two = ~np.isnan(up["adv2_mean"])
     lower = int((up["adv1_mean"][two] < up["adv2_mean"][two]).sum())
     met = np.flatnonzero(up["gamma1"] == up["gamma2"])
     row = dict(seed=run["seed"], c=run["c"], n=int(two.sum()), share=lower / max(1, two.sum()),
-               p=binomial_p_two_sided(lower, int(two.sum())), meeting=float("nan"), null=None, percentile=float("nan"))
+               p=binomial_p_two_sided(lower, int(two.sum())), meeting=float("nan"), null=None, percentile=float("nan"),
+               met_step=None, met_share=None)
     if len(met):  # a run that never met (or was cut short) has no meeting point to place
         row["meeting"] = meeting = float(up["gamma1"][met[0]])
+        row["met_step"] = int(up["global_step"][met[0]])
+        if run.get("total_steps"):
+            row["met_share"] = row["met_step"] / run["total_steps"]
         with contextlib.suppress(ValueError):  # sigmas that cannot close the gap: not Eq. 12's own log
             row["null"] = null = null_meeting_points(up["sigma"], run["c"], run["gamma1_init"], run["gamma2_init"])
             row["percentile"] = 100 * float((null < meeting).mean() + 0.5 * (null == meeting).mean())
@@ -719,11 +729,12 @@ def coin_flip_figure(groups, out):
 def coin_flip_table(groups, which=""):
     lines = [f"### Is the meeting point a coin flip?{which}", "",
              "Per adaptive run: the two-critic updates (PPO) or adaptation intervals (SAC), the share of them with "
-             "mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided binomial p-value against 1/2, the meeting γ1, "
+             "mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided binomial p-value against 1/2, the meeting γ1 "
+             "and the env step it met at (with its share of the run's budget), "
              f"and where it falls among {NULL_DRAWS:,} meeting points of Eq. 12 replayed with the run's own σ sequence "
              "and c but fair-coin signs (null mean and 95% range).", "",
-             "| runs | seed | c | two-critic updates | share A(γ1) < A(γ2) | p (binomial) | meeting γ1 | null: mean [2.5%, 97.5%] | percentile |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| runs | seed | c | two-critic updates | share A(γ1) < A(γ2) | p (binomial) | meeting γ1 | met at env step (share of the run) | null: mean [2.5%, 97.5%] | percentile |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for title, _, rows in groups:
         for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
             if r["null"] is None:
@@ -731,8 +742,11 @@ def coin_flip_table(groups, which=""):
             else:
                 lo, hi = np.percentile(r["null"], [2.5, 97.5])
                 null, where = f"{r['meeting']:.4f} | {r['null'].mean():.3f} [{lo:.3f}, {hi:.3f}]", f"{r['percentile']:.0f}"
+            when = ("–" if r["met_step"] is None else f"{r['met_step']:,}" if r["met_share"] is None
+                    else f"{r['met_step']:,} ({100 * r['met_share']:.1f}%)")
+            meeting, null = null.split(" | ", 1)
             lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n']} | {r['share']:.2f} | {r['p']:.2g} | "
-                         f"{null} | {where} |")
+                         f"{meeting} | {when} | {null} | {where} |")
     return "\n".join(lines) + "\n"
 
 
@@ -778,12 +792,13 @@ def move_order_table(groups, which=""):
              "Per adaptive run, over the two-critic updates (PPO) or adaptation intervals (SAC) in which Eq. 12 moved "
              "a discount. γ2 moves, γ1 moves: how many of each. Lead: the γ2 moves before γ1's first, and γ2 after "
              "them; p (lead): the chance of a lead that long if the moves came in random order (the coin-flip null, "
-             "given the counts). Order: P(a γ1 move comes after a γ2 move), 0.5 when they are interleaved at random "
-             f"and 1 when every γ2 move comes first, with its two-sided permutation p-value ({NULL_DRAWS:,} random "
+             "given the counts). Order: the share of (γ2 move, γ1 move) pairs in which the γ1 move is the later, "
+             f"0.5 when they are interleaved at random and 1 when every γ2 move comes first, with its two-sided permutation p-value ({NULL_DRAWS:,} random "
              "placements). Then the mean A(γ1), A(γ2) over each kind of move. For PPO (GAE, λ = 1 here) a batch's "
              "mean advantage is its critic's mean error against the T-step return bootstrapped from its own V(s_T): "
              "negative when the critic over-estimates, positive when it lags; returns scale with 1/(1−γ), so A(γ2) "
-             "is larger in size either way. Meeting γ1 is in the coin-flip table.", "",
+             "is larger in size either way. For SAC, Eq. 22's A(γ_i) = Q_i(s, a) − α log π(a|s) − V_i(s) on replayed "
+             "(s, a). Meeting γ1 is in the coin-flip table.", "",
              "| runs | seed | c | γ2 moves | γ1 moves | lead: moves, γ2 after | p (lead) | order | p (order) | "
              "A(γ1), A(γ2) when γ2 moved | A(γ1), A(γ2) when γ1 moved |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for title, task, rows in groups:
@@ -893,7 +908,12 @@ def claims_table(results):
     lines = ["### The paper's claims, checked on the eval scores", "",
              "Eval score: each finished run's mean over the evaluations in its last 20% of steps. A difference is "
              "resolved where its 95% Welch t CI and its bootstrap CI over seeds both exclude 0; intervals shown are "
-             "Welch's (differences) and Student t (means).", "",
+             "Welch's (differences) and Student t (means). The rules: *beats every fixed γ*, adaptive resolved above "
+             "each; *near the best*, both CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the "
+             "best*, the fixed γ nearest the mean meeting γ1 is the best or tied with it (not resolved below it), "
+             "while some fixed γ is resolved below the best; *the highest fixed γ is best* (the paper's Figure 12), "
+             "no fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved below every other "
+             "setting, the increasing schedule included.", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
     skipped = []
@@ -905,15 +925,16 @@ def claims_table(results):
         ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
         best = ranked[0]
         against = {k: resolved_difference(scores["adaptive"], fixed[k]) for k in ranked}
-        diff, welch, _, _ = against[best]
+        diff, welch, boot, _ = against[best]
         measured = (f"adaptive {fmt_interval(scores['adaptive'])}; best fixed, {label(best)}, {fmt_interval(fixed[best])}; "
                     f"adaptive − it {diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}]")
         if task == "arm_episodic":
             band = 0.1 * np.mean(fixed[best])
-            verdict = ("holds: the CI lies within ±10% of the best's score" if -band <= welch[0] and welch[1] <= band
-                       else "fails: adaptive is more than 10% below the best" if welch[1] < -band
-                       else "fails the other way: adaptive is more than 10% above the best" if welch[0] > band
-                       else "not resolved: the CI reaches past ±10% of the best's score")
+            lo, hi = min(welch[0], boot[0]), max(welch[1], boot[1])  # both intervals must lie in the band
+            verdict = ("holds: both CIs lie within ±10% of the best's score" if -band <= lo and hi <= band
+                       else "fails: adaptive is more than 10% below the best" if hi < -band
+                       else "fails the other way: adaptive is more than 10% above the best" if lo > band
+                       else "not resolved: a CI reaches past ±10% of the best's score")
             lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | {verdict} |")
         else:
             beaten = [k for k in ranked if against[k][3] > 0]
@@ -934,6 +955,16 @@ def claims_table(results):
                        f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, both above the rest")
         lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
                      f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
+        if task == "arm_episodic":
+            highest = max(fixed, key=lambda k: float(k[5:]))
+            above = [k for k in ranked if resolved_difference(fixed[k], fixed[highest])[3] > 0]
+            verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
+                       f"holds: {label(highest)} has the best mean" if highest == best else
+                       f"not resolved: {label(best)} has the higher mean")
+            diff, welch, _, _ = resolved_difference(fixed[best], fixed[highest])
+            lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} {fmt_interval(fixed[highest])}; "
+                         f"best fixed, {label(best)}, {fmt_interval(fixed[best])}; it − {label(highest)} {diff:+.3g} "
+                         f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"), key=lambda k: np.mean(scores[k]))
             worst = others[0]  # the lowest of the others

@@ -192,6 +192,25 @@ def test_move_order_by_hand():
     assert "| toy | 1 | 0.01 | 4 | 6 | 4, 0.9500 | 0.0048 | 1.00 |" in table and "| toy | 1 | 0.01 | 0 | 5 | – |" in table
 
 
+def test_coin_flip_row_by_hand():
+    """49 updates of Eq. 12 at sigma = 1, gamma1 up in 39 of them, the last of which meets gamma2 (at step 4,900),
+    then one single-critic update."""
+    n, step = 49, 100
+    up = np.arange(n) >= 10  # gamma2 down 10 times first, then gamma1 up 39 times
+    gamma1 = np.append(0.5 + 0.01 * np.cumsum(up), 0.89)
+    gamma2 = np.append(0.99 - 0.01 * np.cumsum(~up), 0.89)
+    run = dict(seed=2, c=0.01, gamma1_init=0.5, gamma2_init=0.99, total_steps=10 * step * n,
+               updates={"adv1_mean": np.zeros(n + 1), "adv2_mean": np.append(np.where(up, 0.1, -0.1), np.nan),
+                        "gamma1": gamma1, "gamma2": gamma2, "sigma": np.ones(n + 1),
+                        "global_step": step * np.arange(1, n + 2)})
+    row = mf.coin_flip_test(run)
+    assert (row["n"], row["share"], row["p"]) == (n, pytest.approx(39 / 49), mf.binomial_p_two_sided(39, 49))
+    assert row["meeting"] == pytest.approx(0.89) and row["percentile"] > 99  # 0.5 + 0.39, far above 0.745
+    assert (row["met_step"], row["met_share"]) == (step * n, pytest.approx(0.1))  # met in the run's first 10%
+    table = mf.coin_flip_table([("toy", "tetris", [row])])
+    assert "| toy | 2 | 0.01 | 49 | 0.80 | " in table and " | 0.8900 | 4,900 (10.0%) | 0.745 [" in table
+
+
 def test_binomial_p_value_by_hand():
     assert mf.binomial_p_two_sided(5, 10) == 1.0
     assert mf.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
@@ -342,6 +361,13 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows[("| γ1 meets near the best fixed γ", "Tetris")].startswith("holds")  # 0.76: nearest 0.75
     assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ, 0.5,")
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
+    assert rows[("| the highest fixed γ is best", "episodic arm")] == "holds: γ = 0.98 has the best mean |"
+    low = {"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.5, 0.01), "fixed0.5": scores(0.91, 0.01)}
+    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_episodic": (low, finals)}).splitlines()}
+    assert rows["| the highest fixed γ is best"] == "fails: below γ = 0.5 |"
+    near = {"adaptive": [0.8, 0.85, 0.9, 0.95, 1.0], "fixed0.98": scores(0.9, 0.01), "fixed0.5": scores(0.5, 0.01)}
+    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_episodic": (near, finals)}).splitlines()}
+    assert rows["| adaptive is near the best fixed γ"].startswith("not resolved: a CI reaches past ±10%")
     tied = mf.claims_table({"tetris": ({"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}, finals)})
     assert "| not resolved: no fixed γ is resolved from the best |" in tied
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
