@@ -478,6 +478,9 @@ def fmt_interval(values):
     return f"{np.mean(values):.4g} [{low:.4g}, {high:.4g}]"
 
 
+STARTED = 0.05  # a run has started to learn once it scores 5% of the best: the eval tables and pilot.py
+
+
 def eval_table(task, evals, shares=(), left_out=0, episodes=None):
     """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI half-width
     as a share of the mean (and the seeds that would bring it to 20% where it is more), each seed; then
@@ -488,8 +491,10 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
     what += f"; {episodes} episodes per evaluation)" if episodes else ")"
     lines = [f"Evaluation: {what}, averaged over the evaluations in each finished run's last {EVAL_LAST:.0%} of env "
              "steps. Mean [95% Student t CI over seeds]; ± is the CI's half-width as a share of the mean, with the "
-             "fewest seeds that would bring it to 20% (t_{n−1} sd / √n, from these seeds' spread) where it is above.",
-             "", "| setting | eval score | ± | per seed |", "|---|---|---|---|"]
+             "fewest seeds that would bring it to 20% (t_{n−1} sd / √n, from these seeds' spread) where it is above. "
+             f"Started: the seeds scoring at least {STARTED:.0%} of the best setting's mean (the pilot's rule for a run "
+             "that has started to learn).",
+             "", "| setting | eval score | ± | started | per seed |", "|---|---|---|---|---|"]
     if left_out:
         lines[0] += f" {left_out} unfinished run{'s' if left_out > 1 else ''} left out."
     if len(shares):
@@ -497,6 +502,7 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
                      f"run's process CPU, median over {len(shares)} runs, at most {np.max(shares):.1%} "
                      "(grid.py's process_cpu.csv against evals.csv's train_cpu_s).")
     scores = eval_scores(evals)
+    top = max((np.mean(v) for v in scores.values() if len(v)), default=0.0)
     for setting in sorted(evals, key=setting_order):
         values = np.asarray(scores[setting])
         spread = "–"
@@ -506,7 +512,8 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
             low, high = t_interval(values)
             share = (high - low) / 2 / values.mean()
             spread = f"{share:.0%}" + (f" (20% needs {seeds_for_precision(values)} seeds)" if share > 0.2 else "")
-        lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | {spread} | "
+        started = f"{int((values >= STARTED * top).sum())} of {len(values)}" if top > 0 else "–"
+        lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | {spread} | {started} | "
                      f"{per_seed(values)} |")
     fixed = [k for k in scores if k.startswith("fixed")]
     adaptive = next((k for k in ("adaptive", "adaptive_td") if k in scores), None)

@@ -34,7 +34,8 @@ import grid  # noqa: E402  (this folder: the grids' chosen budgets)
 import make_figures as mf  # noqa: E402  (this folder: evals.csv reading, labels, colours)
 
 HERE = Path(__file__).resolve().parent
-FLAT, WINDOW, STARTED = 0.10, 0.2, 0.05
+FLAT, WINDOW = 0.10, 0.2
+STARTED = mf.STARTED  # a run has started to learn at 5% of the best (make_figures.py: the eval tables too)
 # pilot folder: (the task whose measure it uses, its title, the earlier grid's budget)
 PILOTS = {
     "pilot_tetris": ("tetris", "Tetris, greedy lines per game", 3_000_000),
