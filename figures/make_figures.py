@@ -744,14 +744,13 @@ def coin_flip_table(groups, which=""):
              "|---|---|---|---|---|---|---|---|---|---|"]
     for title, _, rows in groups:
         for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
-            if r["null"] is None:
-                null, where = (f"{r['meeting']:.4f} | –" if r["meeting"] == r["meeting"] else "not met | –"), "–"
-            else:
+            meeting = f"{r['meeting']:.4f}" if r["meeting"] == r["meeting"] else "not met"
+            null, where = "–", "–"
+            if r["null"] is not None:
                 lo, hi = np.percentile(r["null"], [2.5, 97.5])
-                null, where = f"{r['meeting']:.4f} | {r['null'].mean():.3f} [{lo:.3f}, {hi:.3f}]", f"{r['percentile']:.0f}"
+                null, where = f"{r['null'].mean():.3f} [{lo:.3f}, {hi:.3f}]", f"{r['percentile']:.0f}"
             when = ("–" if r["met_step"] is None else f"{r['met_step']:,}" if r["met_share"] is None
                     else f"{r['met_step']:,} ({100 * r['met_share']:.1f}%)")
-            meeting, null = null.split(" | ", 1)
             lines.append(f"| {title} | {r['seed']} | {r['c']:g} | {r['n']} | {r['share']:.2f} | {r['p']:.2g} | "
                          f"{meeting} | {when} | {null} | {where} |")
     return "\n".join(lines) + "\n"
@@ -800,8 +799,8 @@ def move_order_table(groups, which=""):
              "a discount. γ2 moves, γ1 moves: how many of each. Lead: the γ2 moves before γ1's first, and γ2 after "
              "them; p (lead): the chance of a lead that long if the moves came in random order (the coin-flip null, "
              "given the counts). Order: the share of (γ2 move, γ1 move) pairs in which the γ1 move is the later, "
-             f"0.5 when they are interleaved at random and 1 when every γ2 move comes first, with its two-sided permutation p-value ({NULL_DRAWS:,} random "
-             "placements). Then the mean A(γ1), A(γ2) over each kind of move. For PPO (GAE, λ = 1 here) a batch's "
+             "0.5 when they are interleaved at random and 1 when every γ2 move comes first, with its two-sided "
+             f"permutation p-value ({NULL_DRAWS:,} random placements). Then the mean A(γ1), A(γ2) over each kind of move. For PPO (GAE, λ = 1 here) a batch's "
              "mean advantage is its critic's mean error against the T-step return bootstrapped from its own V(s_T): "
              "negative when the critic over-estimates, positive when it lags; returns scale with 1/(1−γ), so A(γ2) "
              "is larger in size either way. For SAC, Eq. 22's A(γ_i) = Q_i(s, a) − α log π(a|s) − V_i(s) on replayed "
@@ -964,20 +963,22 @@ def claims_table(results):
                      f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
-            above = [k for k in ranked if resolved_difference(fixed[k], fixed[highest])[3] > 0]
+            over_highest = {k: resolved_difference(fixed[k], fixed[highest]) for k in ranked}
+            above = [k for k in ranked if over_highest[k][3] > 0]
             verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
                        f"holds: {label(highest)} has the best mean" if highest == best else
                        f"not resolved: {label(best)} has the higher mean")
-            diff, welch, _, _ = resolved_difference(fixed[best], fixed[highest])
+            diff, welch, _, _ = over_highest[best]
             lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} {fmt_interval(fixed[highest])}; "
                          f"best fixed, {label(best)}, {fmt_interval(fixed[best])}; it − {label(highest)} {diff:+.3g} "
                          f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"), key=lambda k: np.mean(scores[k]))
             worst = others[0]  # the lowest of the others
-            diff, welch, _, _ = resolved_difference(scores[worst], fixed["fixed0.99"])
-            above = [k for k in others if resolved_difference(scores[k], fixed["fixed0.99"])[3] > 0]
-            below = [k for k in others if resolved_difference(scores[k], fixed["fixed0.99"])[3] < 0]
+            over_099 = {k: resolved_difference(scores[k], fixed["fixed0.99"]) for k in others}
+            diff, welch, _, _ = over_099[worst]
+            above = [k for k in others if over_099[k][3] > 0]
+            below = [k for k in others if over_099[k][3] < 0]
             verdict = ("holds: below every other setting" if len(above) == len(others) else
                        f"fails: above {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: below {len(above)} of {len(others)} other settings, not resolved from "
