@@ -378,6 +378,26 @@ def eval_score(steps, means):
     return float(means[steps > (1 - EVAL_LAST) * steps[-1]].mean())
 
 
+def eval_score_before(steps, means):
+    """The eval score had the run stopped at 80% of its last evaluation's step: the mean of its evaluations
+    in (0.64 end, 0.8 end]; None if there are none."""
+    end = (1 - EVAL_LAST) * steps[-1]
+    inside = (steps > (1 - EVAL_LAST) * end) & (steps <= end)
+    return float(means[inside].mean()) if inside.any() else None
+
+
+def last_rise(by_seed):
+    """The seeds' mean eval score's rise over the runs' last 20% of steps, (S(B) - S(0.8 B)) / S(B): the
+    pilot's flatness measure applied to the grid's own runs. None if a run has no evaluation before the
+    window or the mean score is not positive."""
+    runs = [by_seed[seed] for seed in sorted(by_seed)]
+    before = [eval_score_before(*run) for run in runs]
+    now = np.mean([eval_score(*run) for run in runs])
+    if any(b is None for b in before) or now <= 0:
+        return None
+    return (now - np.mean(before)) / now
+
+
 def t_quantile(p, df):
     """Student t quantile (df > 0, 0.5 < p < 1): the t CDF integrated from its density, inverted by bisection."""
     log_c = math.lgamma((df + 1) / 2) - math.lgamma(df / 2) - 0.5 * math.log(df * math.pi)
@@ -493,8 +513,10 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
              "steps. Mean [95% Student t CI over seeds]; ± is the CI's half-width as a share of the mean, with the "
              "fewest seeds that would bring it to 20% (t_{n−1} sd / √n, from these seeds' spread) where it is above. "
              f"Started: the seeds scoring at least {STARTED:.0%} of the best setting's mean (the pilot's rule for a run "
-             "that has started to learn).",
-             "", "| setting | eval score | ± | started | per seed |", "|---|---|---|---|---|"]
+             "that has started to learn). Rise: the change of the seeds' mean score over the runs' last 20% of steps, "
+             "(S(B) − S(0.8 B)) / S(B), where S(B) is the score had the runs stopped at B; under 10% is the pilot's "
+             "\"flat\".",
+             "", "| setting | eval score | ± | started | rise over the last 20% | per seed |", "|---|---|---|---|---|---|"]
     if left_out:
         lines[0] += f" {left_out} unfinished run{'s' if left_out > 1 else ''} left out."
     if len(shares):
@@ -513,8 +535,10 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
             share = (high - low) / 2 / values.mean()
             spread = f"{share:.0%}" + (f" (20% needs {seeds_for_precision(values)} seeds)" if share > 0.2 else "")
         started = f"{int((values >= STARTED * top).sum())} of {len(values)}" if top > 0 else "–"
+        rise = last_rise(evals[setting])
+        rise = None if rise is None else rise if abs(rise) >= 0.005 else 0.0  # no "-0%"
         lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | {spread} | {started} | "
-                     f"{per_seed(values)} |")
+                     f"{'–' if rise is None else f'{rise:+.0%}'} | {per_seed(values)} |")
     fixed = [k for k in scores if k.startswith("fixed")]
     adaptive = next((k for k in ("adaptive", "adaptive_td") if k in scores), None)
     if fixed and adaptive and min(len(scores[adaptive]), *(len(scores[k]) for k in fixed)) > 1:

@@ -290,9 +290,15 @@ def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma(
     assert f"| adaptive (5 seeds) | 13 [{low:.4g}, {high:.4g}] |" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
     assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table and "2 unfinished runs left out" in table
     # started: at least 5% of the best mean (13): 0.65; gamma = 0.5's seeds score 1.1-1.5, all started
-    assert "| 5 of 5 | 1.1, 1.2, 1.3, 1.4, 1.5 |" in table
+    assert "| 5 of 5 | +0% | 1.1, 1.2, 1.3, 1.4, 1.5 |" in table  # constant curves: no rise
     evals["fixed0.5"] = {s: (steps, np.full(10, 0.1 * s)) for s in range(1, 6)}  # 0.1-0.5: none above 0.65
-    assert "| 0 of 5 | 0.1, 0.2, 0.3, 0.4, 0.5 |" in mf.eval_table("tetris", evals)
+    assert "| 0 of 5 | +0% | 0.1, 0.2, 0.3, 0.4, 0.5 |" in mf.eval_table("tetris", evals)
+    # rise: S(B) averages the evaluations at 900 and 1000, S(0.8 B) those in (640, 800]: 700 and 800
+    rising = {1: (steps, np.arange(1, 11.0)), 2: (steps, 2 * np.arange(1, 11.0))}
+    now, before = (9.5 + 19) / 2, (7.5 + 15) / 2
+    assert mf.last_rise(rising) == pytest.approx((now - before) / now)
+    assert f"| +{(now - before) / now:.0%} | 9.5, 19 |" in mf.eval_table("tetris", {"fixed0.5": rising})
+    assert mf.last_rise({1: (np.array([900.0, 1000.0]), np.ones(2))}) is None  # no evaluation before the window
     assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
     low, high = mf.difference_ci([1.0, 2, 3], [1.0, 2, 3])
     assert low < 0 < high
