@@ -551,6 +551,40 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None):
     return "\n".join(lines) + "\n"
 
 
+TOOK_OFF = 0.25  # a run has taken off at its first evaluation scoring a quarter of the best setting's mean
+
+
+def take_off_step(steps, means, threshold):
+    """The env step of a run's first evaluation scoring at least `threshold`, or None."""
+    reached = steps[means >= threshold]
+    return float(reached[0]) if len(reached) else None
+
+
+def take_off_table(evals):
+    """Per finished run: when it took off (its first evaluation at TOOK_OFF of the best setting's mean
+    eval score; one evaluation's noise crosses the 5% of "started"), its eval score and that score's
+    rise over its last 20% of steps."""
+    scores = eval_scores(evals)
+    top = max(np.mean(v) for v in scores.values())
+    seeds = sorted({seed for by_seed in evals.values() for seed in by_seed})
+    lines = [f"When each run took off: the env step of its first evaluation scoring at least {TOOK_OFF:.0%} of the best "
+             f"setting's mean ({TOOK_OFF * top:.3g}; – if none did), then its eval score and, in brackets, that "
+             "score's rise over the run's last 20% of steps, (S(B) − S(0.8 B)) / S(B).", "",
+             "| setting | " + " | ".join(f"seed {seed}" for seed in seeds) + " |", "|---|" + "---|" * len(seeds)]
+    for setting in sorted(evals, key=setting_order):
+        cells = []
+        for seed in seeds:
+            if seed not in evals[setting]:
+                cells.append("")
+                continue
+            steps, means = evals[setting][seed]
+            start, now, before = take_off_step(steps, means, TOOK_OFF * top), eval_score(steps, means), eval_score_before(steps, means)
+            rise = f" ({(now - before) / now:+.0%})" if before is not None and now > 0 else ""
+            cells.append(f"{'–' if start is None else f'{start:,.0f}'}: {now:.3g}{rise}")
+        lines.append(f"| {label(setting)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def gamma_figure(task, runs, out):
     fig, ax = plt.subplots(figsize=(8.5, 4))
     finals = {}
@@ -1077,6 +1111,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         run = next(r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists())
         episodes = json.loads((run / "args.json").read_text()).get("eval_episodes")
         text += "\n" + eval_table(task, finished, shares, left_out, episodes)
+        if task == "arm_continuing":  # the one task whose runs take off at widely different steps
+            text += "\n" + take_off_table(finished)
     return text, (eval_scores(finished), finals) if finished else None
 
 

@@ -299,6 +299,17 @@ def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma(
     assert mf.last_rise(rising) == pytest.approx((now - before) / now)
     assert f"| +{(now - before) / now:.0%} | 9.5, 19 |" in mf.eval_table("tetris", {"fixed0.5": rising})
     assert mf.last_rise({1: (np.array([900.0, 1000.0]), np.ones(2))}) is None  # no evaluation before the window
+
+
+def test_take_off_table_by_hand():
+    steps = np.arange(1, 11) * 100.0
+    late = np.r_[np.zeros(7), np.full(3, 20.0)]  # takes off at 800; score 20, S(0.8 B) = (0 + 20) / 2 = 10: +50%
+    evals = {"fixed0.9": {1: (steps, np.full(10, 20.0)), 2: (steps, late)}, "fixed0.99": {1: (steps, np.full(10, 0.5))}}
+    # best mean score 20, so taking off needs 5; gamma = 0.99's 0.5 never does
+    assert mf.take_off_step(steps, late, 5.0) == 800.0 and mf.take_off_step(steps, late, 25.0) is None
+    table = mf.take_off_table(evals)
+    assert "| γ = 0.9 | 100: 20 (+0%) | 800: 20 (+50%) |" in table and "| γ = 0.99 | –: 0.5 (+0%) |  |" in table
+    assert "at least 25% of the best setting's mean (5;" in table
     assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
     low, high = mf.difference_ci([1.0, 2, 3], [1.0, 2, 3])
     assert low < 0 < high
