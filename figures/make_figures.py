@@ -1015,8 +1015,10 @@ def claims_table(results):
         elif len(top) == len(fixed):
             verdict = "not resolved: no fixed γ is resolved from the best"
         else:
+            below = ", ".join(k[5:] for k in ranked if k not in top)
             verdict = (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
-                       f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, both above the rest")
+                       f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, {best[5:]}; "
+                       f"resolved below it: {below}")
         lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
                      f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
         if task == "arm_episodic":

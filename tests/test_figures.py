@@ -391,6 +391,11 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows["| adaptive is near the best fixed γ"].startswith("not resolved: a CI reaches past ±10%")
     tied = mf.claims_table({"tetris": ({"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}, finals)})
     assert "| not resolved: no fixed γ is resolved from the best |" in tied
+    # gamma1 meets at 0.76, nearest 0.75, tied with the best (0.9); 0.99 is resolved below 0.9
+    nearby = {"adaptive": scores(9), "fixed0.75": scores(9.5), "fixed0.9": scores(10), "fixed0.99": scores(1, 0.1)}
+    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"tetris": (nearby, finals)}).splitlines()}
+    assert rows["| γ1 meets near the best fixed γ"] == ("holds: the nearest fixed γ, 0.75, is tied with the best, 0.9; "
+                                                       "resolved below it: 0.99 |")
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
     rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (wide, finals)}).splitlines()}
     assert rows["| γ = 0.99 is worst"] == "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75 |"
