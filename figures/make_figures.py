@@ -609,7 +609,7 @@ def gamma_figure(task, runs, out):
            title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
-    fig.savefig(out / TASKS[task][2], dpi=120)
+    fig.savefig(out / TASKS[task][2], dpi=120, bbox_inches="tight")  # the legend's final γ1 list runs long
     plt.close(fig)
     return finals
 
