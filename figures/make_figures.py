@@ -345,7 +345,7 @@ def load_evals(folder, task, finished_only=False):
     return evals
 
 
-def eval_figure(task, evals, out):
+def eval_figure(task, evals, out, cap=None):
     """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
     seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget)."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
@@ -356,9 +356,18 @@ def eval_figure(task, evals, out):
         common = sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds]))
         mean = [np.mean([m[list(s).index(x)] for s, m in seeds]) for x in common]
         ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({seed_count(len(seeds))})")
+    end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
+    ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0, label=f"eval score: last {EVAL_LAST:.0%} of steps")
+    if task == "arm_continuing":  # the take-off table's threshold
+        scores = eval_scores(evals)
+        top = max(np.mean(v) for v in scores.values())
+        ax.axhline(TOOK_OFF * top, color="0.4", lw=0.8, ls="--",
+                   label=f"took off: {TOOK_OFF:.0%} of the best mean ({TOOK_OFF * top:.3g})")
     name = TASKS[task][0].replace(".png", "_eval.png")
     ylabel = {"tetris": "greedy lines per game", "arm_episodic": "success ratio (deterministic policy)",
               "arm_continuing": "paths per episode (deterministic policy)"}[task]
+    if cap and task == "arm_continuing":
+        ylabel = f"paths per episode, cut at {cap:,} steps\n(deterministic policy)"
     ax.set(xlabel="env steps", ylabel=ylabel)
     ax.set_title(f"{figure_title(TASKS[task][0], task, 'evaluation episodes')}: each seed thin, mean bold, "
                  "no smoothing", fontsize=9)
@@ -501,13 +510,14 @@ def fmt_interval(values):
 STARTED = 0.05  # a run has started to learn once it scores 5% of the best: the eval tables and pilot.py
 
 
-def eval_table(task, evals, shares=(), left_out=0, episodes=None):
+def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None):
     """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI half-width
     as a share of the mean (and the seeds that would bring it to 20% where it is more), each seed; then
     adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
     what = {"tetris": "greedy lines per game (the most probable placement",
             "arm_episodic": "success ratio of the deterministic policy (the tanh of the mean action",
-            "arm_continuing": "paths per episode of the deterministic policy (capped"}[task]
+            "arm_continuing": "paths per episode of the deterministic policy (episodes cut at "
+                              + (f"{cap:,} steps; training episodes run to the env's time limit" if cap else "a cap")}[task]
     what += f"; {episodes} episodes per evaluation)" if episodes else ")"
     lines = [f"Evaluation: {what}, averaged over the evaluations in each finished run's last {EVAL_LAST:.0%} of env "
              "steps. Mean [95% Student t CI over seeds]; ± is the CI's half-width as a share of the mean, with the "
@@ -1098,8 +1108,11 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     out.mkdir(parents=True, exist_ok=True)
     curve_figure(task, runs, out)
     evals = load_evals(folder, task)
+    first = next((r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists()), None)
+    run_args = json.loads((first / "args.json").read_text()) if first else {}
+    episodes, cap = run_args.get("eval_episodes"), run_args.get("eval_max_steps")
     if evals:
-        eval_figure(task, evals, out)
+        eval_figure(task, evals, out, cap)
     if episode_axis:
         curve_figure(task, runs, out, episode_axis=True)
     finals = gamma_figure(task, runs, out)
@@ -1110,9 +1123,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
     text = table(task, runs, finals, unfinished, critics)
     if finished:
-        run = next(r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists())
-        episodes = json.loads((run / "args.json").read_text()).get("eval_episodes")
-        text += "\n" + eval_table(task, finished, shares, left_out, episodes)
+        text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap)
         if task == "arm_continuing":  # the one task whose runs take off at widely different steps
             text += "\n" + take_off_table(finished)
     return text, (eval_scores(finished), finals) if finished else None
