@@ -974,6 +974,9 @@ def delta_table(folder):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
+COIN_MEETING = (0.5 + 0.99) / 2  # the mean meeting point of Eq. 12 with fair-coin signs from (0.5, 0.99)
+
+
 def claims_table(results):
     """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores {setting:
     per seed}, final gamma1 {setting: {seed: g}})}. A difference counts as resolved only where its Welch
@@ -985,7 +988,8 @@ def claims_table(results):
              "Welch's (differences) and Student t (means). The rules: *beats every fixed γ*, adaptive resolved above "
              "each; *near the best*, both CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the "
              "best*, the fixed γ nearest the mean meeting γ1 is the best or tied with it (not resolved below it), "
-             "while some fixed γ is resolved below the best; *the highest fixed γ is best* (the paper's Figure 12), "
+             "while some fixed γ is resolved below the best (with the verdict a fair coin's mean meeting point, 0.745, "
+             "would get: the yardstick of the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), "
              "no fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved below every other "
              "setting, the increasing schedule included.", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
@@ -1018,19 +1022,23 @@ def claims_table(results):
                        f"{', '.join(label(k) for k in ranked if k not in beaten)}")
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | {verdict} |")
         met = np.array(list(finals["adaptive"].values()))
-        nearest = f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - met.mean()))!r}"
         top = [k for k in ranked if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
-        if nearest not in top:
-            verdict = f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best"
-        elif len(top) == len(fixed):
-            verdict = "not resolved: no fixed γ is resolved from the best"
-        else:
+        def meets_near_best(gamma):
+            nearest = f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
+            if nearest not in top:
+                return f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best"
+            if len(top) == len(fixed):
+                return "not resolved: no fixed γ is resolved from the best"
             below = ", ".join(k[5:] for k in ranked if k not in top)
-            verdict = (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
-                       f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, {best[5:]}; "
-                       f"resolved below it: {below}")
+            return (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
+                    f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, {best[5:]}; "
+                    f"resolved below it: {below}")
+        coin_nearest = min((float(k[5:]) for k in fixed), key=lambda g: abs(g - COIN_MEETING))
+        coin = {"holds": "hold too", "fails": "fail", "not resolved": "not be resolved"}[
+            meets_near_best(COIN_MEETING).split(":")[0]]
         lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
-                     f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)} | {verdict} |")
+                     f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)}; "
+                     f"a fair coin's mean meeting point, {COIN_MEETING:.3f} (nearest {coin_nearest!r}), would {coin} | {meets_near_best(met.mean())} |")
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
             over_highest = {k: resolved_difference(fixed[k], fixed[highest]) for k in ranked}

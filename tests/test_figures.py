@@ -396,6 +396,11 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"tetris": (nearby, finals)}).splitlines()}
     assert rows["| γ1 meets near the best fixed γ"] == ("holds: the nearest fixed γ, 0.75, is tied with the best, 0.9; "
                                                        "resolved below it: 0.99 |")
+    assert "a fair coin's mean meeting point, 0.745 (nearest 0.75), would hold too |" in mf.claims_table(
+        {"tetris": (nearby, finals)})
+    far = {"adaptive": scores(9), "fixed0.75": scores(1, 0.1), "fixed0.9": scores(10), "fixed0.99": scores(9.5)}
+    assert "(nearest 0.75), would fail | holds: the nearest fixed γ, 0.9, is the best |" in mf.claims_table(
+        {"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})})
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
     rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (wide, finals)}).splitlines()}
     assert rows["| γ = 0.99 is worst"] == "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75 |"
