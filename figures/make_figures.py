@@ -1134,7 +1134,9 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap)
         if task == "arm_continuing":  # the one task whose runs take off at widely different steps
             text += "\n" + take_off_table(finished)
-    return text, (eval_scores(finished), finals) if finished else None
+    finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
+                       for k, by_seed in finals.items()}  # the claims compare finished runs only
+    return text, (eval_scores(finished), finished_finals) if finished else None
 
 
 COPY = re.compile(r'(<!-- copied by make_figures\.py --readme from (\S+), "([^"]+)" -->\n)(.*?)(<!-- end of copy -->)', re.S)

@@ -83,6 +83,23 @@ def test_make_figures_writes_every_file(tmp_path):
     assert "| increasing (2 seeds, 1 unfinished) |" in tables and "| γ = 0.98 (2 seeds, 1 unfinished) |" in tables
 
 
+def test_the_claims_use_only_finished_runs(tmp_path):
+    rng = np.random.default_rng(0)
+    for seed in (1, 2, 3):
+        fake_run(tmp_path, "tetris", "adaptive", seed, rng)
+        run = tmp_path / "tetris" / f"Env-v0__adaptive__s{seed}"
+        write_csv(run / "evals.csv", ["global_step", "episode", "lines", "train_cpu_s"],
+                  [{"global_step": 1000 * k, "episode": 0, "lines": 10 * seed, "train_cpu_s": k} for k in (1, 2, 3)])
+        if seed == 2:
+            (run / "final.json").write_text("{}")
+    unfinished = tmp_path / "tetris" / "Env-v0__adaptive__s3" / "updates.csv"
+    rows = list(csv.DictReader(open(unfinished)))
+    rows[-1]["gamma1"] = "0.55"  # cut off before it met, say
+    write_csv(unfinished, list(rows[0]), rows)
+    _, (scores, finals) = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    assert scores == {"adaptive": [10.0, 20.0]} and finals == {"adaptive": {1: 0.8, 2: 0.8}}
+
+
 def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     """Tiny real runs in-process (a Tetris run of ppo_adg.py, an episodic and a continuing arm run of
     sac_adg.py): make_figures reads their logs and args.json as they are written."""
