@@ -345,7 +345,7 @@ def load_evals(folder, task, finished_only=False):
     return evals
 
 
-def eval_figure(task, evals, out, cap=None):
+def eval_figure(task, evals, out, cap=None, took_off=None):
     """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
     seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget)."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
@@ -358,11 +358,8 @@ def eval_figure(task, evals, out, cap=None):
         ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({seed_count(len(seeds))})")
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
     ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0, label=f"eval score: last {EVAL_LAST:.0%} of steps")
-    if task == "arm_continuing":  # the take-off table's threshold
-        scores = eval_scores(evals)
-        top = max(np.mean(v) for v in scores.values())
-        ax.axhline(TOOK_OFF * top, color="0.4", lw=0.8, ls="--",
-                   label=f"took off: {TOOK_OFF:.0%} of the best mean ({TOOK_OFF * top:.3g})")
+    if took_off is not None:  # the take-off table's threshold
+        ax.axhline(took_off, color="0.4", lw=0.8, ls="--", label=f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g})")
     name = TASKS[task][0].replace(".png", "_eval.png")
     ylabel = {"tetris": "greedy lines per game", "arm_episodic": "success ratio (deterministic policy)",
               "arm_continuing": "paths per episode (deterministic policy)"}[task]
@@ -499,6 +496,11 @@ def eval_scores(evals):
     return {setting: [eval_score(*by_seed[seed]) for seed in sorted(by_seed)] for setting, by_seed in evals.items()}
 
 
+def best_mean(scores):
+    """The highest mean eval score over the settings ({setting: per seed}), 0 if there are none."""
+    return max((np.mean(v) for v in scores.values() if len(v)), default=0.0)
+
+
 def fmt_interval(values):
     """'mean [t CI]' over seeds, or the one seed's value."""
     if len(values) < 2:
@@ -534,7 +536,7 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None):
                      f"run's process CPU, median over {len(shares)} runs, at most {np.max(shares):.1%} "
                      "(grid.py's process_cpu.csv against evals.csv's train_cpu_s).")
     scores = eval_scores(evals)
-    top = max((np.mean(v) for v in scores.values() if len(v)), default=0.0)
+    top = best_mean(scores)
     for setting in sorted(evals, key=setting_order):
         values = np.asarray(scores[setting])
         spread = "–"
@@ -570,15 +572,13 @@ def take_off_step(steps, means, threshold):
     return float(reached[0]) if len(reached) else None
 
 
-def take_off_table(evals):
-    """Per finished run: when it took off (its first evaluation at TOOK_OFF of the best setting's mean
-    eval score; one evaluation's noise crosses the 5% of "started"), its eval score and that score's
-    rise over its last 20% of steps."""
-    scores = eval_scores(evals)
-    top = max(np.mean(v) for v in scores.values())
+def take_off_table(evals, threshold):
+    """Per finished run: when it took off (its first evaluation at `threshold`, TOOK_OFF of the best
+    setting's mean eval score; one evaluation's noise crosses the 5% of "started"), its eval score and
+    that score's rise over its last 20% of steps."""
     seeds = sorted({seed for by_seed in evals.values() for seed in by_seed})
     lines = [f"When each run took off: the env step of its first evaluation scoring at least {TOOK_OFF:.0%} of the best "
-             f"setting's mean ({TOOK_OFF * top:.3g}; – if none did), then its eval score and, in brackets, that "
+             f"setting's mean ({threshold:.3g}; – if none did), then its eval score and, in brackets, that "
              "score's rise over the run's last 20% of steps, (S(B) − S(0.8 B)) / S(B).", "",
              "| setting | " + " | ".join(f"seed {seed}" for seed in seeds) + " |", "|---|" + "---|" * len(seeds)]
     for setting in sorted(evals, key=setting_order):
@@ -588,7 +588,7 @@ def take_off_table(evals):
                 cells.append("")
                 continue
             steps, means = evals[setting][seed]
-            start, now, before = take_off_step(steps, means, TOOK_OFF * top), eval_score(steps, means), eval_score_before(steps, means)
+            start, now, before = take_off_step(steps, means, threshold), eval_score(steps, means), eval_score_before(steps, means)
             rise = f" ({(now - before) / now:+.0%})" if before is not None and now > 0 else ""
             cells.append(f"{'–' if start is None else f'{start:,.0f}'}: {now:.3g}{rise}")
         lines.append(f"| {label(setting)} | " + " | ".join(cells) + " |")
@@ -988,8 +988,8 @@ def claims_table(results):
              "Welch's (differences) and Student t (means). The rules: *beats every fixed γ*, adaptive resolved above "
              "each; *near the best*, both CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the "
              "best*, the fixed γ nearest the mean meeting γ1 is the best or tied with it (not resolved below it), "
-             "while some fixed γ is resolved below the best (with the verdict a fair coin's mean meeting point, 0.745, "
-             "would get: the yardstick of the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), "
+             "while some fixed γ is resolved below the best (with the verdict a fair coin's mean meeting point, "
+             f"{COIN_MEETING:.3f}, would get: the yardstick of the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), "
              "no fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved below every other "
              "setting, the increasing schedule included.", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
@@ -1023,22 +1023,23 @@ def claims_table(results):
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | {verdict} |")
         met = np.array(list(finals["adaptive"].values()))
         top = [k for k in ranked if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
+        def nearest_fixed(gamma):
+            return f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
         def meets_near_best(gamma):
-            nearest = f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
+            """(kind, verdict) for a mean meeting point gamma."""
+            nearest = nearest_fixed(gamma)
             if nearest not in top:
-                return f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best"
+                return "fails", f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below the best"
             if len(top) == len(fixed):
-                return "not resolved: no fixed γ is resolved from the best"
+                return "not resolved", "not resolved: no fixed γ is resolved from the best"
             below = ", ".join(k[5:] for k in ranked if k not in top)
-            return (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
-                    f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, {best[5:]}; "
-                    f"resolved below it: {below}")
-        coin_nearest = min((float(k[5:]) for k in fixed), key=lambda g: abs(g - COIN_MEETING))
-        coin = {"holds": "hold too", "fails": "fail", "not resolved": "not be resolved"}[
-            meets_near_best(COIN_MEETING).split(":")[0]]
+            return "holds", (f"holds: the nearest fixed γ, {nearest[5:]}, is the best" if nearest == best else
+                             f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, {best[5:]}; "
+                             f"resolved below it: {below}")
+        coin = {"holds": "hold too", "fails": "fail", "not resolved": "not be resolved"}[meets_near_best(COIN_MEETING)[0]]
         lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 {fmt_interval(met)}; fixed γ by mean "
                      f"score: {', '.join(k[5:] for k in ranked)}; tied with the best: {', '.join(k[5:] for k in top)}; "
-                     f"a fair coin's mean meeting point, {COIN_MEETING:.3f} (nearest {coin_nearest!r}), would {coin} | {meets_near_best(met.mean())} |")
+                     f"a fair coin's mean meeting point, {COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would {coin} | {meets_near_best(met.mean())[1]} |")
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
             over_highest = {k: resolved_difference(fixed[k], fixed[highest]) for k in ranked}
@@ -1115,25 +1116,26 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         return "", None
     out.mkdir(parents=True, exist_ok=True)
     curve_figure(task, runs, out)
-    evals = load_evals(folder, task)
+    evals, finished = load_evals(folder, task), load_evals(folder, task, finished_only=True)
+    # the one task whose runs take off at widely different steps: its figure and table mark when
+    took_off = TOOK_OFF * best_mean(eval_scores(finished)) if task == "arm_continuing" and finished else None
     first = next((r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists()), None)
     run_args = json.loads((first / "args.json").read_text()) if first else {}
     episodes, cap = run_args.get("eval_episodes"), run_args.get("eval_max_steps")
     if evals:
-        eval_figure(task, evals, out, cap)
+        eval_figure(task, evals, out, cap, took_off)
     if episode_axis:
         curve_figure(task, runs, out, episode_axis=True)
     finals = gamma_figure(task, runs, out)
     for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     shares = [x for x in (non_training_share(run) for run in sorted(folder.iterdir()) if folder.is_dir()) if x is not None]
-    finished = load_evals(folder, task, finished_only=True)
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
     text = table(task, runs, finals, unfinished, critics)
     if finished:
         text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap)
-        if task == "arm_continuing":  # the one task whose runs take off at widely different steps
-            text += "\n" + take_off_table(finished)
+        if took_off is not None:
+            text += "\n" + take_off_table(finished, took_off)
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}  # the claims compare finished runs only
     return text, (eval_scores(finished), finished_finals) if finished else None

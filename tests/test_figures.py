@@ -324,7 +324,7 @@ def test_take_off_table_by_hand():
     evals = {"fixed0.9": {1: (steps, np.full(10, 20.0)), 2: (steps, late)}, "fixed0.99": {1: (steps, np.full(10, 0.5))}}
     # best mean score 20, so taking off needs 5; gamma = 0.99's 0.5 never does
     assert mf.take_off_step(steps, late, 5.0) == 800.0 and mf.take_off_step(steps, late, 25.0) is None
-    table = mf.take_off_table(evals)
+    table = mf.take_off_table(evals, 0.25 * 20)
     assert "| γ = 0.9 | 100: 20 (+0%) | 800: 20 (+50%) |" in table and "| γ = 0.99 | –: 0.5 (+0%) |  |" in table
     assert "at least 25% of the best setting's mean (5;" in table
     assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
