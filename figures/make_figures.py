@@ -170,7 +170,7 @@ def read_training(run):
 
 
 def load_task(folder):
-    """({setting: {seed: (episodes, updates)}}, {setting: runs without final.json}, {setting: critic
+    """({setting: {seed: (episodes, updates)}}, {setting: seeds without final.json}, {setting: critic
     targets of its ppo_adg.py runs, from args.json: none there before issue 11, i.e. 'mc'}) for every
     run folder under `folder`; episodes as read_training gives them."""
     runs, unfinished, critics, made_with = {}, {}, {}, {}
@@ -185,7 +185,7 @@ def load_task(folder):
             episodes, updates = read_training(run), read_csv(updates)
             if episodes and updates:
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
-                unfinished[setting] = unfinished.get(setting, 0) + (not (run / "final.json").exists())
+                unfinished.setdefault(setting, set()).update(() if (run / "final.json").exists() else {seed})
     return runs, unfinished, critics
 
 
@@ -279,13 +279,31 @@ def binned_by_step(steps, values, edges, weights=None):
     return means
 
 
-def curve_figure(task, runs, out, episode_axis=False):
+def drawn_runs(by_setting, unfinished):
+    """What the figures draw of {setting: {seed: ...}}: each setting's finished seeds, as the eval scores
+    use (a running seed would end its curve early, or hold its last value to the end), or its runs so far
+    if none has finished; and each setting's legend count, naming what it left out."""
+    drawn, counts = {}, {}
+    for setting, by_seed in by_setting.items():
+        running = set(unfinished.get(setting, ())) & set(by_seed)
+        done = {seed: run for seed, run in by_seed.items() if seed not in running}
+        if done:
+            drawn[setting] = done
+            counts[setting] = seed_count(len(done)) + (f"; {len(running)} unfinished left out" if running else "")
+        else:
+            drawn[setting], counts[setting] = by_seed, seed_count(len(by_seed)) + ", unfinished"
+    return drawn, counts
+
+
+def curve_figure(task, runs, out, episode_axis=False, counts=None):
     """The task's measure against env steps (default): every seed binned on one step grid up to the
     setting's longest run, mean over seeds with a 95% bootstrap band, no seed cut short. With
-    episode_axis, the paper's axis: each seed's curve against its own episode count, thin."""
+    episode_axis, the paper's axis: each seed's curve against its own episode count, thin. counts:
+    the legend's seed count per setting (default: its number of seeds)."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(runs, key=setting_order):
-        c, name = color(setting, runs), f"{label(setting)} ({seed_count(len(runs[setting]))})"
+        c = color(setting, runs)
+        name = f"{label(setting)} ({(counts or {}).get(setting) or seed_count(len(runs[setting]))})"
         if episode_axis:
             for i, (ep, _) in enumerate(runs[setting].values()):
                 y = measure(task, ep)
@@ -345,9 +363,10 @@ def load_evals(folder, task, finished_only=False):
     return evals
 
 
-def eval_figure(task, evals, out, cap=None, took_off=None):
+def eval_figure(task, evals, out, cap=None, took_off=None, counts=None):
     """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
-    seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget)."""
+    seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget).
+    counts: the legend's seed count per setting (default: its number of seeds)."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(evals, key=setting_order):
         c, seeds = color(setting, evals), list(evals[setting].values())
@@ -355,7 +374,8 @@ def eval_figure(task, evals, out, cap=None, took_off=None):
             ax.plot(steps, means, color=c, lw=0.6, alpha=0.5)
         common = sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds]))
         mean = [np.mean([m[list(s).index(x)] for s, m in seeds]) for x in common]
-        ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({seed_count(len(seeds))})")
+        count = (counts or {}).get(setting) or seed_count(len(seeds))
+        ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({count})")
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
     ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0, label=f"eval score: last {EVAL_LAST:.0%} of steps")
     if took_off is not None:  # the take-off table's threshold
@@ -595,9 +615,15 @@ def take_off_table(evals, threshold):
     return "\n".join(lines) + "\n"
 
 
+def final_gamma1(runs):
+    """{setting: {seed: the last logged γ1}}."""
+    return {setting: {seed: float(up["gamma1"][-1]) for seed, (_, up) in sorted(by_seed.items())}
+            for setting, by_seed in runs.items()}
+
+
 def gamma_figure(task, runs, out):
     fig, ax = plt.subplots(figsize=(8.5, 4))
-    finals = {}
+    finals = final_gamma1(runs)
     for setting in sorted(runs, key=setting_order):
         c = color(setting, runs)
         series = [(up["global_step"], up["gamma1"], up["gamma2"]) for _, up in runs[setting].values()]
@@ -605,7 +631,6 @@ def gamma_figure(task, runs, out):
             ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
             if setting.startswith("adaptive"):
                 ax.plot(step, g2, color=c, lw=0.5, alpha=0.5, ls="--")
-        finals[setting] = {seed: float(up["gamma1"][-1]) for seed, (_, up) in sorted(runs[setting].items())}
         name = label(setting)
         if setting.startswith("adaptive"):
             name += " γ1, final per seed: " + ", ".join(f"{g:.3f}" for g in finals[setting].values())
@@ -621,7 +646,6 @@ def gamma_figure(task, runs, out):
     fig.tight_layout()
     fig.savefig(out / TASKS[task][2], dpi=120, bbox_inches="tight")  # the legend's final γ1 list runs long
     plt.close(fig)
-    return finals
 
 
 def summarize(values):
@@ -672,7 +696,7 @@ def table(task, runs, finals, unfinished, critics):
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
-        note = f", {unfinished[setting]} unfinished" if unfinished[setting] else ""
+        note = f", {len(unfinished[setting])} unfinished" if unfinished[setting] else ""
         lines.append(f"| {label(setting)} ({seed_count(len(seeds))}{note}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
@@ -1115,7 +1139,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         print(f"{task}: no runs under {folder}, skipped")
         return "", None
     out.mkdir(parents=True, exist_ok=True)
-    curve_figure(task, runs, out)
+    drawn, counts = drawn_runs(runs, unfinished)
+    curve_figure(task, drawn, out, counts=counts)
     evals, finished = load_evals(folder, task), load_evals(folder, task, finished_only=True)
     # the one task whose runs take off at widely different steps: its figure and table mark when
     took_off = TOOK_OFF * best_mean(eval_scores(finished)) if task == "arm_continuing" and finished else None
@@ -1123,10 +1148,13 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     run_args = json.loads((first / "args.json").read_text()) if first else {}
     episodes, cap = run_args.get("eval_episodes"), run_args.get("eval_max_steps")
     if evals:
-        eval_figure(task, evals, out, cap, took_off)
+        running = {setting: set(by_seed) - set(finished.get(setting, {})) for setting, by_seed in evals.items()}
+        drawn_evals, eval_counts = drawn_runs(evals, running)
+        eval_figure(task, drawn_evals, out, cap, took_off, counts=eval_counts)
     if episode_axis:
-        curve_figure(task, runs, out, episode_axis=True)
-    finals = gamma_figure(task, runs, out)
+        curve_figure(task, drawn, out, episode_axis=True, counts=counts)
+    gamma_figure(task, drawn, out)
+    finals = final_gamma1(runs)
     for setting, by_seed in sorted(finals.items(), key=lambda kv: setting_order(kv[0])):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     shares = [x for x in (non_training_share(run) for run in sorted(folder.iterdir()) if folder.is_dir()) if x is not None]

@@ -100,6 +100,35 @@ def test_the_claims_use_only_finished_runs(tmp_path):
     assert scores == {"adaptive": [10.0, 20.0]} and finals == {"adaptive": {1: 0.8, 2: 0.8}}
 
 
+def test_drawn_runs_leave_out_unfinished_seeds_and_say_so():
+    runs = {"adaptive": {1: "a1", 2: "a2", 3: "a3"}, "fixed0.9": {1: "b1"}, "fixed0.5": {1: "c1", 2: "c2"}}
+    drawn, counts = mf.drawn_runs(runs, {"adaptive": {3}, "fixed0.9": {1}, "fixed0.5": set()})
+    assert drawn == {"adaptive": {1: "a1", 2: "a2"}, "fixed0.9": {1: "b1"}, "fixed0.5": {1: "c1", 2: "c2"}}
+    assert counts == {"adaptive": "2 seeds; 1 unfinished left out", "fixed0.9": "1 seed, unfinished",
+                      "fixed0.5": "2 seeds"}
+
+
+def test_the_figures_draw_only_finished_seeds_where_a_setting_has_some(tmp_path, monkeypatch):
+    """A running seed ends early: drawn with the finished ones, its curve would hold its last value to
+    the end of the axis (the training figure) or cut the bold mean short (the eval figure)."""
+    rng = np.random.default_rng(0)
+    for seed in (1, 2, 3):
+        fake_run(tmp_path, "tetris", "fixed0.7", seed, rng)
+        run = tmp_path / "tetris" / f"Env-v0__fixed0.7__s{seed}"
+        write_csv(run / "evals.csv", ["global_step", "episode", "lines", "train_cpu_s"],
+                  [{"global_step": 1000 * k, "episode": 0, "lines": seed, "train_cpu_s": k} for k in (1, 2, 3)])
+        if seed == 2:
+            (run / "final.json").write_text("{}")
+    drawn = {}
+    for name in ("curve_figure", "eval_figure", "gamma_figure"):
+        monkeypatch.setattr(mf, name, lambda task, runs, out, *a, name=name, **k: drawn.update(
+            {name: (sorted(runs["fixed0.7"]), (k.get("counts") or {}).get("fixed0.7"))}))
+    mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    assert drawn["curve_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
+    assert drawn["eval_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
+    assert drawn["gamma_figure"][0] == [1, 2]
+
+
 def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     """Tiny real runs in-process (a Tetris run of ppo_adg.py, an episodic and a continuing arm run of
     sac_adg.py): make_figures reads their logs and args.json as they are written."""
