@@ -280,9 +280,10 @@ def binned_by_step(steps, values, edges, weights=None):
 
 
 def drawn_runs(by_setting, unfinished):
-    """What the figures draw of {setting: {seed: ...}}: each setting's finished seeds, as the eval scores
-    use (a running seed would end its curve early, or hold its last value to the end), or its runs so far
-    if none has finished; and each setting's legend count, naming what it left out."""
+    """What the figures and training tables show of {setting: {seed: ...}}: each setting's finished seeds,
+    as the eval scores use (a running seed would end its curve early, or hold its last value to the end,
+    and pull a table's mean towards its shorter run), or its runs so far if none has finished; and each
+    setting's seed count for legends and rows, naming what it left out."""
     drawn, counts = {}, {}
     for setting, by_seed in by_setting.items():
         running = set(unfinished.get(setting, ())) & set(by_seed)
@@ -660,7 +661,9 @@ def per_seed(values):
     return ", ".join(f"{v:.4g}" for v in values)
 
 
-def table(task, runs, finals, unfinished, critics):
+def table(task, runs, finals, counts, critics):
+    """A task's training table (the paper's Table 2, 3 or 4) over `runs`; counts: each row's seed count
+    as drawn_runs gives it."""
     lines = [f"### {TASKS[task][3]}", ""]
     if critics:
         named = {t: [label(k) for k in sorted(runs, key=setting_order) if t in critics.get(k, set())] for t in ("td", "mc")}
@@ -696,8 +699,7 @@ def table(task, runs, finals, unfinished, critics):
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | {per_seed(g1)}")
         theirs = " | ".join(str(v) for v in paper) if paper else " | ".join("–" for _ in PAPER[task]["adaptive"])
-        note = f", {len(unfinished[setting])} unfinished" if unfinished[setting] else ""
-        lines.append(f"| {label(setting)} ({seed_count(len(seeds))}{note}) | {ours} | {theirs} |")
+        lines.append(f"| {label(setting)} ({counts[setting]}) | {ours} | {theirs} |")
     return "\n".join(lines) + "\n"
 
 
@@ -1159,7 +1161,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         print(f"{folder.name} {label(setting)}: final γ1 per seed {json.dumps(by_seed)}")
     shares = [x for x in (non_training_share(run) for run in sorted(folder.iterdir()) if folder.is_dir()) if x is not None]
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
-    text = table(task, runs, finals, unfinished, critics)
+    text = table(task, drawn, finals, counts, critics)
     if finished:
         text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap)
         if took_off is not None:

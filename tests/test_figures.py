@@ -78,9 +78,10 @@ def test_make_figures_writes_every_file(tmp_path):
     tables = (out / "tables.md").read_text()
     for heading in ("Table 2", "Table 3", "Table 4"):
         assert heading in tables
-    assert "| adaptive (2 seeds, 1 unfinished) |" in tables and "0.7214" in tables
-    assert "| γ = 0.85 (2 seeds, 1 unfinished) |" in tables
-    assert "| increasing (2 seeds, 1 unfinished) |" in tables and "| γ = 0.98 (2 seeds, 1 unfinished) |" in tables
+    assert "| adaptive (1 seed; 1 unfinished left out) |" in tables and "0.7214" in tables
+    assert "| γ = 0.85 (1 seed; 1 unfinished left out) |" in tables
+    assert "| increasing (1 seed; 1 unfinished left out) |" in tables
+    assert "| γ = 0.98 (1 seed; 1 unfinished left out) |" in tables
 
 
 def test_the_claims_use_only_finished_runs(tmp_path):
@@ -108,7 +109,7 @@ def test_drawn_runs_leave_out_unfinished_seeds_and_say_so():
                       "fixed0.5": "2 seeds"}
 
 
-def test_the_figures_draw_only_finished_seeds_where_a_setting_has_some(tmp_path, monkeypatch):
+def test_figures_and_tables_show_only_finished_seeds_where_a_setting_has_some(tmp_path, monkeypatch):
     """A running seed ends early: drawn with the finished ones, its curve would hold its last value to
     the end of the axis (the training figure) or cut the bold mean short (the eval figure)."""
     rng = np.random.default_rng(0)
@@ -123,7 +124,8 @@ def test_the_figures_draw_only_finished_seeds_where_a_setting_has_some(tmp_path,
     for name in ("curve_figure", "eval_figure", "gamma_figure"):
         monkeypatch.setattr(mf, name, lambda task, runs, out, *a, name=name, **k: drawn.update(
             {name: (sorted(runs["fixed0.7"]), (k.get("counts") or {}).get("fixed0.7"))}))
-    mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    text, _ = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    assert "| γ = 0.7 (2 seeds; 1 unfinished left out) |" in text  # the training table's row
     assert drawn["curve_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
     assert drawn["eval_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
     assert drawn["gamma_figure"][0] == [1, 2]
