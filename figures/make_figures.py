@@ -185,7 +185,9 @@ def load_task(folder):
             episodes, updates = read_training(run), read_csv(updates)
             if episodes and updates:
                 runs.setdefault(setting, {})[seed] = (episodes, updates)
-                unfinished.setdefault(setting, set()).update(() if (run / "final.json").exists() else {seed})
+                unfinished.setdefault(setting, set())
+                if not (run / "final.json").exists():
+                    unfinished[setting].add(seed)
     return runs, unfinished, critics
 
 
@@ -296,15 +298,14 @@ def drawn_runs(by_setting, unfinished):
     return drawn, counts
 
 
-def curve_figure(task, runs, out, episode_axis=False, counts=None):
+def curve_figure(task, runs, out, counts, episode_axis=False):
     """The task's measure against env steps (default): every seed binned on one step grid up to the
     setting's longest run, mean over seeds with a 95% bootstrap band, no seed cut short. With
     episode_axis, the paper's axis: each seed's curve against its own episode count, thin. counts:
-    the legend's seed count per setting (default: its number of seeds)."""
+    the legend's seed count per setting, as drawn_runs gives it."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(runs, key=setting_order):
-        c = color(setting, runs)
-        name = f"{label(setting)} ({(counts or {}).get(setting) or seed_count(len(runs[setting]))})"
+        c, name = color(setting, runs), f"{label(setting)} ({counts[setting]})"
         if episode_axis:
             for i, (ep, _) in enumerate(runs[setting].values()):
                 y = measure(task, ep)
@@ -364,10 +365,10 @@ def load_evals(folder, task, finished_only=False):
     return evals
 
 
-def eval_figure(task, evals, out, cap=None, took_off=None, counts=None):
+def eval_figure(task, evals, out, counts, cap=None, took_off=None):
     """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
     seeds bold where every seed has an evaluation at that step (all seeds of a setting share a budget).
-    counts: the legend's seed count per setting (default: its number of seeds)."""
+    counts: the legend's seed count per setting, as drawn_runs gives it."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(evals, key=setting_order):
         c, seeds = color(setting, evals), list(evals[setting].values())
@@ -375,8 +376,7 @@ def eval_figure(task, evals, out, cap=None, took_off=None, counts=None):
             ax.plot(steps, means, color=c, lw=0.6, alpha=0.5)
         common = sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds]))
         mean = [np.mean([m[list(s).index(x)] for s, m in seeds]) for x in common]
-        count = (counts or {}).get(setting) or seed_count(len(seeds))
-        ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({count})")
+        ax.plot(common, mean, color=c, lw=2, marker=".", label=f"{label(setting)} ({counts[setting]})")
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
     ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0, label=f"eval score: last {EVAL_LAST:.0%} of steps")
     if took_off is not None:  # the take-off table's threshold
@@ -1152,7 +1152,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     if evals:
         running = {setting: set(by_seed) - set(finished.get(setting, {})) for setting, by_seed in evals.items()}
         drawn_evals, eval_counts = drawn_runs(evals, running)
-        eval_figure(task, drawn_evals, out, cap, took_off, counts=eval_counts)
+        eval_figure(task, drawn_evals, out, counts=eval_counts, cap=cap, took_off=took_off)
     if episode_axis:
         curve_figure(task, drawn, out, episode_axis=True, counts=counts)
     gamma_figure(task, drawn, out)
