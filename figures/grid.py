@@ -158,6 +158,16 @@ def run_state(run_dir, cmd):
     return "finished" if finished else "resume"
 
 
+def committed_state(committed, cmd):
+    """'finished' if the committed copy of a planned run (figures/data/<task>/<run>) holds a final.json
+    and the plan's arguments and budget, else None: --skip-committed, a grid finished on a fresh clone."""
+    if not (committed / "final.json").exists() or not (committed / "args.json").exists():
+        return None
+    run_args, planned = json.loads((committed / "args.json").read_text()), planned_args(cmd)
+    same = not differences(run_args, planned) and run_args["total_steps"] == planned["total_steps"]
+    return "finished" if same else None
+
+
 def check_collect(run_dir, target, force):
     """GridError if collecting run_dir into target would replace a committed run made with other
     arguments or another budget (unless force)."""
@@ -230,6 +240,9 @@ def main(argv=None):
                         help="copy the logs of every run so far (finished or not) to figures/data/<task>, run nothing")
     parser.add_argument("--force", action="store_true", help="--collect: replace committed runs made otherwise")
     parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data", help="--collect: where to")
+    parser.add_argument("--skip-committed", action="store_true",
+                        help="count a run as finished when --data-root holds its final.json at the grid's budget "
+                             "and arguments (finish a grid on a machine without its runs/ folder)")
     args = parser.parse_args(argv)
     try:
         run_grid(args, parser)
@@ -261,6 +274,10 @@ def run_grid(args, parser):
             print(f"{task}: collected {done} runs into {rel(args.data_root / task)}")
         return
     states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs
+    if args.skip_committed:
+        for run_dir, cmd in runs:
+            if states[run_dir] == "new":
+                states[run_dir] = committed_state(args.data_root / run_dir.parent.name / run_dir.name, cmd) or "new"
     if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
         with contextlib.suppress(BrokenPipeError):  # piped into head, say
             for run_dir, cmd in runs:

@@ -137,3 +137,28 @@ def test_order_task_runs_each_grid_whole_in_the_order_given(tmp_path, capsys):
     order = [(line.split()[1], line.split("--seed ")[1].split()[0]) for line in lines]
     assert order == ([("sac_adg.py", "1")] * n_arm + [("sac_adg.py", "2")] * n_arm
                      + [("ppo_adg.py", "1")] * n_tetris + [("ppo_adg.py", "2")] * n_tetris)
+
+
+def test_skip_committed_finishes_a_grid_without_its_run_folders(tmp_path, capsys):
+    """--skip-committed: a run whose committed copy holds final.json at the grid's budget and arguments
+    is not run again (a fresh clone finishing a grid); by default, or at another budget or with other
+    arguments, it is."""
+    runs, data = tmp_path / "runs", tmp_path / "data"
+    (run_dir, cmd), = grid.plan("tetris_adaptive", [1], 8192, runs)
+    committed = data / "tetris_adaptive" / run_dir.name
+    committed.mkdir(parents=True)
+    base = ["tetris_adaptive", "--seeds", "1", "--print-commands", "--runs-root", str(runs), "--data-root", str(data)]
+
+    def printed(*extra):
+        grid.main([*base, *extra])
+        return capsys.readouterr().out.splitlines()
+
+    saved = grid.planned_args(cmd)
+    (committed / "args.json").write_text(json.dumps(saved))
+    assert len(printed("--total-steps", "8192", "--skip-committed")) == 1  # no final.json: unfinished
+    (committed / "final.json").write_text(json.dumps({"total_steps": 8192}))
+    assert printed("--total-steps", "8192", "--skip-committed") == []
+    assert len(printed("--total-steps", "8192")) == 1  # the default reruns the whole grid
+    assert len(printed("--total-steps", "16384", "--skip-committed")) == 1  # another budget
+    (committed / "args.json").write_text(json.dumps({**saved, "c": 0.3}))
+    assert len(printed("--total-steps", "8192", "--skip-committed")) == 1  # other arguments
