@@ -239,7 +239,8 @@ def main(argv=None):
     parser.add_argument("--collect", action="store_true",
                         help="copy the logs of every run so far (finished or not) to figures/data/<task>, run nothing")
     parser.add_argument("--force", action="store_true", help="--collect: replace committed runs made otherwise")
-    parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data", help="the committed logs: where --collect copies to, what --skip-committed reads")
+    parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data",
+                        help="the committed logs: where --collect copies to, what --skip-committed reads")
     parser.add_argument("--skip-committed", action="store_true",
                         help="count a run as finished when --data-root holds its final.json at the grid's budget "
                              "and arguments (finish a grid on a machine without its runs/ folder)")
