@@ -94,12 +94,15 @@ def rel(path):
     return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
-def plan(task, seeds, total_steps, runs_root, device="cpu"):
-    """One (run folder, command) per setting and seed; commands run from the repository root."""
+def plan(task, seeds, total_steps, runs_root, device="cpu", gammas=None):
+    """One (run folder, command) per setting and seed; commands run from the repository root.
+    gammas: only these of the task's settings (None: all of them)."""
     grid = GRIDS[task]
     runs = []
     for seed in seeds:  # seed-major: a grid cut short still has every setting at its first seeds
         for gamma in grid["gammas"]:
+            if gammas is not None and gamma not in gammas:
+                continue
             for variant, extra in grid.get("variants", {"": []}).items():
                 name = f"{grid['env']}__{mode_name(gamma)}{'__' + variant if variant else ''}__s{seed}"
                 cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
@@ -229,6 +232,8 @@ def main(argv=None):
     parser.add_argument("tasks", nargs="+", choices=sorted(GRIDS), metavar="TASK",
                         help=f"one or more of: {', '.join(sorted(GRIDS))}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
+    parser.add_argument("--gammas", nargs="+", metavar="GAMMA",
+                        help="only these settings of the tasks' grids (default: all), e.g. adaptive 0.7")
     parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: each task's own)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
     parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
@@ -256,12 +261,20 @@ def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     tasks = list(dict.fromkeys(args.tasks))  # each once, in the order given
+    if args.gammas:
+        known = {gamma for task in tasks for gamma in GRIDS[task]["gammas"]}
+        unknown = [gamma for gamma in args.gammas if gamma not in known]
+        if unknown:
+            parser.error(f"--gammas: {', '.join(unknown)} is not a setting of {', '.join(tasks)} "
+                         f"(settings: {', '.join(sorted(known))})")
     if args.order == "seed":  # a queue cut short holds every setting of every task at its first seeds
         runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
-                for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device)]
+                for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device,
+                                         args.gammas)]
     else:  # "task": a queue cut short holds the whole grids of the first tasks
         runs = [(run_dir, cmd) for task in tasks
-                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device)]
+                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device,
+                                         args.gammas)]
     budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"] for run_dir, _ in runs}
     if args.collect:
         present = [run_dir for run_dir, _ in runs if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged

@@ -162,3 +162,17 @@ def test_skip_committed_finishes_a_grid_without_its_run_folders(tmp_path, capsys
     assert len(printed("--total-steps", "16384", "--skip-committed")) == 1  # another budget
     (committed / "args.json").write_text(json.dumps({**saved, "c": 0.3}))
     assert len(printed("--total-steps", "8192", "--skip-committed")) == 1  # other arguments
+
+
+def test_gammas_runs_only_the_settings_named(tmp_path, capsys):
+    """--gammas: the added seeds of a few settings (Tetris adaptive and 0.7 past the grid's 5 seeds);
+    a setting the grid does not have is one error line."""
+    grid.main(["tetris", "--seeds", "7", "--gammas", "adaptive", "0.7", "--print-commands",
+               "--runs-root", str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 14
+    assert {line.split("--gamma ")[1].split()[0] for line in lines} == {"adaptive", "0.7"}
+    with pytest.raises(SystemExit) as stop:
+        grid.main(["tetris", "--gammas", "0.8", "--print-commands", "--runs-root", str(tmp_path)])
+    assert stop.value.code == 2
+    assert "0.8 is not a setting of tetris" in capsys.readouterr().err
