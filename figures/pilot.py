@@ -30,12 +30,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import grid  # noqa: E402  (this folder: the grids' chosen budgets)
-import make_figures as mf  # noqa: E402  (this folder: evals.csv reading, labels, colours)
+import grid  # noqa: E402  (this folder, as the imports below: the grids' chosen budgets)
+from logs import non_training_share, read_csv, run_evals, run_setting  # noqa: E402
+from plots import color  # noqa: E402
+from stats import STARTED  # noqa: E402  (a run has started to learn at 5% of the best)
+from tasks import label  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FLAT, WINDOW = 0.10, 0.2
-STARTED = mf.STARTED  # a run has started to learn at 5% of the best (make_figures.py: the eval tables too)
 # pilot folder: (the task whose measure it uses, its title, the earlier grid's budget)
 PILOTS = {
     "pilot_tetris": ("tetris", "Tetris, greedy lines per game", 3_000_000),
@@ -87,7 +89,7 @@ def flat_from(steps, means, budgets):
 
 def cost_per_step(run):
     """Training CPU-seconds per env step, from the last evaluation's train_cpu_s (evaluations excluded)."""
-    rows = mf.read_csv(run / "evals.csv")
+    rows = read_csv(run / "evals.csv")
     return float(rows["train_cpu_s"][-1] / rows["global_step"][-1])
 
 
@@ -96,13 +98,15 @@ def load_pilot(folder, task):
     found = []
     for run in sorted(p for p in folder.iterdir() if (p / "evals.csv").exists()) if folder.is_dir() else []:
         args = json.loads((run / "args.json").read_text())
-        setting, _ = mf.run_setting(args)
-        name = mf.label(setting) + (", goals anywhere" if "max_goal_distance" in args.get("env_kwargs", "") else "")
-        found_evals = mf.run_evals(run, task)
+        setting, _ = run_setting(args)
+        name = label(setting) + (", goals anywhere"
+                                 if "max_goal_distance" in args.get("env_kwargs", "") else "")
+        found_evals = run_evals(run, task)
         if found_evals is None:  # started, no evaluation yet
             continue
         steps, means = found_evals
-        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]), mf.non_training_share(run)))
+        found.append((setting, name, steps, means, cost_per_step(run), int(steps[-1]),
+                      non_training_share(run)))
     return found
 
 
@@ -216,7 +220,7 @@ def pilot_figure(pilots, out):
         task, title, earlier = PILOTS[pilot]
         settings = [r[0] for r in runs]
         for setting, name, steps, means, *_ in runs:
-            c = mf.color(setting, settings)
+            c = color(setting, settings)
             ax.plot(steps, means, color=c, lw=0.6, alpha=0.6)
             ax.plot(steps, [score(steps, means, b) for b in steps], color=c, lw=2, label=name)
         for m in (1, 3):

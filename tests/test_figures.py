@@ -1,5 +1,6 @@
-"""Tests of figures/make_figures.py: every figure and table from fake logs written with the agents'
-own column lists, from real tiny runs of both agents, and the toy examples' closed forms."""
+"""Tests of figures/make_figures.py and the modules it puts together (logs, stats, plots, tables,
+claims, toy, tasks): every figure and table from fake logs written with the agents' own column
+lists, from real tiny runs of both agents, and the toy examples' closed forms."""
 import csv
 import json
 import math
@@ -12,7 +13,13 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
+import claims  # noqa: E402
+import logs  # noqa: E402
 import make_figures as mf  # noqa: E402
+import stats  # noqa: E402
+import tables  # noqa: E402
+import tasks  # noqa: E402
+import toy  # noqa: E402
 import ppo_adg  # noqa: E402
 import sac_adg  # noqa: E402
 
@@ -61,7 +68,7 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
         (run / "final.json").write_text("{}")
 
 
-def test_make_figures_writes_every_file(tmp_path):
+def test_make_figures_writes_every_file(tmp_path, capsys):
     rng = np.random.default_rng(0)
     modes = {"tetris": ["adaptive", "increasing", "fixed0.7"], "arm_episodic": ["adaptive", "fixed0.98"],
              "arm_continuing": ["adaptive", "fixed0.85"]}
@@ -72,16 +79,20 @@ def test_make_figures_writes_every_file(tmp_path):
     out = tmp_path / "out"
     mf.main(["--data", str(tmp_path / "data"), "--out", str(out)])
     expected = ["fig02_toy_continuing.png", "fig03_toy_uncertain.png", "tables.md"]
-    expected += [name for fig, _, gamma_fig, _ in mf.TASKS.values() for name in (fig, gamma_fig)]
+    expected += [name for fig, _, gamma_fig, _ in tasks.TASKS.values()
+                 for name in (fig, gamma_fig)]
     for name in expected:
         assert (out / name).stat().st_size > 1000, name
-    tables = (out / "tables.md").read_text()
+    printed = capsys.readouterr().out.splitlines()  # a line per task: the figures it wrote
+    assert "tetris: fig08_tetris_lines.png, fig09_tetris_gamma.png" in printed
+    assert "tables.md: 5 sections" in printed and len(printed) <= 10
+    tables_md = (out / "tables.md").read_text()
     for heading in ("Table 2", "Table 3", "Table 4"):
-        assert heading in tables
-    assert "| adaptive (1 seed; 1 unfinished left out) |" in tables and "0.7214" in tables
-    assert "| γ = 0.85 (1 seed; 1 unfinished left out) |" in tables
-    assert "| increasing (1 seed; 1 unfinished left out) |" in tables
-    assert "| γ = 0.98 (1 seed; 1 unfinished left out) |" in tables
+        assert heading in tables_md
+    assert "| adaptive (1 seed; 1 unfinished left out) |" in tables_md and "0.7214" in tables_md
+    assert "| γ = 0.85 (1 seed; 1 unfinished left out) |" in tables_md
+    assert "| increasing (1 seed; 1 unfinished left out) |" in tables_md
+    assert "| γ = 0.98 (1 seed; 1 unfinished left out) |" in tables_md
 
 
 def test_the_claims_use_only_finished_runs(tmp_path):
@@ -97,13 +108,13 @@ def test_the_claims_use_only_finished_runs(tmp_path):
     rows = list(csv.DictReader(open(unfinished)))
     rows[-1]["gamma1"] = "0.55"  # cut off before it met, say
     write_csv(unfinished, list(rows[0]), rows)
-    _, (scores, finals) = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    _, (scores, finals), _ = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
     assert scores == {"adaptive": [10.0, 20.0]} and finals == {"adaptive": {1: 0.8, 2: 0.8}}
 
 
 def test_drawn_runs_leave_out_unfinished_seeds_and_say_so():
     runs = {"adaptive": {1: "a1", 2: "a2", 3: "a3"}, "fixed0.9": {1: "b1"}, "fixed0.5": {1: "c1", 2: "c2"}}
-    drawn, counts = mf.drawn_runs(runs, {"adaptive": {3}, "fixed0.9": {1}, "fixed0.5": set()})
+    drawn, counts = logs.drawn_runs(runs, {"adaptive": {3}, "fixed0.9": {1}, "fixed0.5": set()})
     assert drawn == {"adaptive": {1: "a1", 2: "a2"}, "fixed0.9": {1: "b1"}, "fixed0.5": {1: "c1", 2: "c2"}}
     assert counts == {"adaptive": "2 seeds; 1 unfinished left out", "fixed0.9": "1 seed, unfinished",
                       "fixed0.5": "2 seeds"}
@@ -124,7 +135,7 @@ def test_figures_and_tables_show_only_finished_seeds_where_a_setting_has_some(tm
     for name in ("curve_figure", "eval_figure", "gamma_figure"):
         monkeypatch.setattr(mf, name, lambda task, runs, out, *a, name=name, **k: drawn.update(
             {name: (sorted(runs["fixed0.7"]), (k.get("counts") or {}).get("fixed0.7"))}))
-    text, _ = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
+    text, _, _ = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
     assert "| γ = 0.7 (2 seeds; 1 unfinished left out) |" in text  # the training table's row
     assert drawn["curve_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
     assert drawn["eval_figure"] == ([1, 2], "2 seeds; 1 unfinished left out")
@@ -149,33 +160,35 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
         torch.use_deterministic_algorithms(deterministic)
     out = tmp_path / "out"
     mf.main(["--data", str(data), "--out", str(out)])
-    for fig, _, gamma_fig, _ in mf.TASKS.values():
+    for fig, _, gamma_fig, _ in tasks.TASKS.values():
         assert (out / fig).stat().st_size > 1000 and (out / gamma_fig).stat().st_size > 1000, fig
         assert (out / fig.replace(".png", "_eval.png")).stat().st_size > 1000, fig  # their evals.csv
-    tables = (out / "tables.md").read_text()
-    assert "| adaptive (1 seed) |" in tables  # Tetris
-    assert tables.count("| γ = 0.9 (1 seed) |") == 4  # both arm tasks, training and eval tables
-    assert tables.count("Evaluation: ") == 3
-    assert "| tetris | 1 (1) | 1,024 |" in tables and "| arm_continuing | 1 (1) | 300 |" in tables  # what they cost
-    assert "unfinished" not in tables
+    tables_md = (out / "tables.md").read_text()
+    assert "| adaptive (1 seed) |" in tables_md  # Tetris
+    assert tables_md.count("| γ = 0.9 (1 seed) |") == 4  # both arm tasks, training and eval tables
+    assert tables_md.count("Evaluation: ") == 3
+    # what they cost
+    assert "| tetris | 1 (1) | 1,024 |" in tables_md
+    assert "| arm_continuing | 1 (1) | 300 |" in tables_md
+    assert "unfinished" not in tables_md
 
 
 def test_bootstrap_ci_covers_the_mean_and_shrinks_with_more_seeds():
     rng = np.random.default_rng(1)
     small = rng.normal(3.0, 1.0, 5)
-    low, high = mf.bootstrap_ci(small)
+    low, high = stats.bootstrap_ci(small)
     assert low < small.mean() < high
     large = rng.normal(3.0, 1.0, 500)
-    low2, high2 = mf.bootstrap_ci(large)
+    low2, high2 = stats.bootstrap_ci(large)
     assert low2 < 3.0 < high2 and (high2 - low2) < (high - low)
     assert abs((high2 - low2) - 2 * 1.96 / np.sqrt(500)) < 0.05  # the normal-theory width
 
 
 def test_toy_crossover_matches_the_closed_form():
-    gx = mf.crossover_gamma()
+    gx = toy.crossover_gamma()
     assert gx == pytest.approx((5 ** 0.5 - 1) / 2, abs=1e-9)
-    assert mf.q_every_k(0.5, 1, 2) > mf.q_every_k(0.5, 2, 3)  # the paper: pi1 optimal at 0.5
-    assert mf.q_every_k(0.9, 1, 2) < mf.q_every_k(0.9, 2, 3)  # pi2 optimal at 0.9
+    assert toy.q_every_k(0.5, 1, 2) > toy.q_every_k(0.5, 2, 3)  # the paper: pi1 optimal at 0.5
+    assert toy.q_every_k(0.9, 1, 2) < toy.q_every_k(0.9, 2, 3)  # pi2 optimal at 0.9
 
 
 def test_uncertain_loop_matches_simulation():
@@ -183,7 +196,7 @@ def test_uncertain_loop_matches_simulation():
     gamma, n = 0.8, 200_000
     rewards = rng.choice([-1.0, 4.0], size=(n, 60))
     returns = (rewards * gamma ** (5 * np.arange(60) + 4)).sum(axis=1)
-    mean, var = mf.uncertain_loop(gamma)
+    mean, var = toy.uncertain_loop(gamma)
     assert returns.mean() == pytest.approx(mean, rel=0.01)
     assert returns.var() == pytest.approx(var, rel=0.02)
 
@@ -192,7 +205,7 @@ def test_uncertain_loop_matches_simulation():
 def test_null_model_known_answer_with_unit_sigma():
     """sigma = 1, c = 0.01 from (0.5, 0.99): the gap closes in 49 steps whatever the signs, and the
     meeting point is 0.5 + 0.01 x Binomial(49, 1/2): mean 0.745, sd 0.035, 95% within [0.68, 0.81]."""
-    points = mf.null_meeting_points(np.ones(500), 0.01, 0.5, 0.99, draws=20_000)
+    points = stats.null_meeting_points(np.ones(500), 0.01, 0.5, 0.99, draws=20_000)
     assert points.mean() == pytest.approx(0.745, abs=0.002)
     assert points.std() == pytest.approx(0.01 * (49 * 0.25) ** 0.5, rel=0.03)
     assert np.allclose((points - 0.5) / 0.01, np.round((points - 0.5) / 0.01))  # whole steps of c
@@ -202,12 +215,12 @@ def test_null_model_known_answer_with_unit_sigma():
 
 def test_null_model_steps_follow_sigma_and_stop_at_the_gap():
     # steps c / sigma = 0.2, 0.1, 0.1, ...: a gap of 0.35 closes on the third step, which moves only 0.05
-    points = mf.null_meeting_points([0.5, 1.0, 1.0, 1.0], 0.1, 0.5, 0.85, draws=4000)
+    points = stats.null_meeting_points([0.5, 1.0, 1.0, 1.0], 0.1, 0.5, 0.85, draws=4000)
     allowed = {round(0.5 + a * 0.2 + b * 0.1 + d * 0.05, 10) for a in (0, 1) for b in (0, 1) for d in (0, 1)}
     assert set(np.round(points, 10)) <= allowed
     assert points.min() == pytest.approx(0.5) and points.max() == pytest.approx(0.85)
     with pytest.raises(ValueError):
-        mf.null_meeting_points([1.0, 1.0], 0.01, 0.5, 0.99)  # the logged sigmas end too soon
+        stats.null_meeting_points([1.0, 1.0], 0.01, 0.5, 0.99)  # the logged sigmas end too soon
 
 
 def move_order_run(gamma1_up, seed=1):
@@ -222,21 +235,24 @@ def move_order_run(gamma1_up, seed=1):
 
 
 def test_move_order_by_hand():
-    first = mf.move_order(move_order_run([False] * 4 + [True] * 6))  # every gamma2 move first
+    first = stats.move_order(move_order_run([False] * 4 + [True] * 6))  # every gamma2 move first
     assert (first["n2"], first["n1"], first["order"], first["lead"]) == (4, 6, 1.0, 4)
     assert first["gamma2_lead"] == pytest.approx(0.95)
     assert first["lead_p"] == pytest.approx(1 / math.comb(10, 4))  # the 4 gamma2 moves in front: 1 order in 210
     assert first["p"] == pytest.approx(2 / math.comb(10, 4), abs=0.003)  # either tail, 10,000 placements
     assert first["gamma2_moves"] == pytest.approx((0.0, -0.2)) and first["gamma1_moves"] == pytest.approx((0.0, 0.1))
-    last = mf.move_order(move_order_run([True] * 6 + [False] * 4))
+    last = stats.move_order(move_order_run([True] * 6 + [False] * 4))
     assert (last["order"], last["lead"], last["gamma2_lead"], last["lead_p"]) == (0.0, 0, 0.99, 1.0)
     # pairs (gamma2 move, later gamma1 move) over all pairs: positions 0 and 3 are gamma2's; gamma1's 1, 2, 4
-    assert mf.move_order(move_order_run([False, True, True, False, True]))["order"] == pytest.approx(4 / 6)
-    mixed = mf.move_order(move_order_run(np.random.default_rng(3).random(400) < 0.5))
+    interleaved = stats.move_order(move_order_run([False, True, True, False, True]))
+    assert interleaved["order"] == pytest.approx(4 / 6)
+    mixed = stats.move_order(move_order_run(np.random.default_rng(3).random(400) < 0.5))
     assert abs(mixed["order"] - 0.5) < 0.05 and mixed["p"] > 0.05  # a coin flip interleaves them
-    assert mf.move_order(move_order_run([True] * 5))["lead"] is None  # gamma2 never moved: no order to measure
-    assert mf.move_order(dict(seed=1, c=0.01, updates={"gamma1": np.ones(3)})) is None  # gammas only
-    table = mf.move_order_table([("toy", "tetris", [first, mf.move_order(move_order_run([True] * 5))])])
+    only_gamma1 = stats.move_order(move_order_run([True] * 5))
+    assert only_gamma1["lead"] is None  # gamma2 never moved: no order to measure
+    # gammas only
+    assert stats.move_order(dict(seed=1, c=0.01, updates={"gamma1": np.ones(3)})) is None
+    table = tables.move_order_table([("toy", "tetris", [first, only_gamma1])])
     assert "| toy | 1 | 0.01 | 4 | 6 | 4, 0.9500 | 0.0048 | 1.00 |" in table and "| toy | 1 | 0.01 | 0 | 5 | – |" in table
 
 
@@ -251,19 +267,20 @@ def test_coin_flip_row_by_hand():
                updates={"adv1_mean": np.zeros(n + 1), "adv2_mean": np.append(np.where(up, 0.1, -0.1), np.nan),
                         "gamma1": gamma1, "gamma2": gamma2, "sigma": np.ones(n + 1),
                         "global_step": step * np.arange(1, n + 2)})
-    row = mf.coin_flip_test(run)
-    assert (row["n"], row["share"], row["p"]) == (n, pytest.approx(39 / 49), mf.binomial_p_two_sided(39, 49))
+    row = stats.coin_flip_test(run)
+    assert (row["n"], row["share"], row["p"]) == (n, pytest.approx(39 / 49),
+                                                  stats.binomial_p_two_sided(39, 49))
     assert row["meeting"] == pytest.approx(0.89) and row["percentile"] > 99  # 0.5 + 0.39, far above 0.745
     assert (row["met_step"], row["met_share"]) == (step * n, pytest.approx(0.1))  # met in the run's first 10%
-    table = mf.coin_flip_table([("toy", "tetris", [row])])
+    table = tables.coin_flip_table([("toy", "tetris", [row])])
     assert "| toy | 2 | 0.01 | 49 | 0.80 | " in table and " | 0.8900 | 4,900 (10.0%) | 0.745 [" in table
 
 
 def test_binomial_p_value_by_hand():
-    assert mf.binomial_p_two_sided(5, 10) == 1.0
-    assert mf.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
-    assert mf.binomial_p_two_sided(8, 10) == pytest.approx(2 * (1 + 10 + 45) / 1024)
-    assert mf.binomial_p_two_sided(2, 10) == mf.binomial_p_two_sided(8, 10)
+    assert stats.binomial_p_two_sided(5, 10) == 1.0
+    assert stats.binomial_p_two_sided(0, 10) == pytest.approx(2 / 1024)
+    assert stats.binomial_p_two_sided(8, 10) == pytest.approx(2 * (1 + 10 + 45) / 1024)
+    assert stats.binomial_p_two_sided(2, 10) == stats.binomial_p_two_sided(8, 10)
 
 
 def test_compact_runs_and_the_tetris_search_table(tmp_path, restore_torch_settings):
@@ -307,6 +324,36 @@ def test_make_figures_refuses_a_setting_whose_seeds_ran_differently(tmp_path, ca
     assert all(w in message for w in words)
 
 
+def test_make_figures_refuses_other_data_without_out(tmp_path, monkeypatch, capsys):
+    """--data DIR alone would write DIR's results over the committed figures and tables.md: one
+    line, exit status 2, nothing written (the committed folder is a temporary one here, so that a
+    failure of the test cannot overwrite figures/)."""
+    committed = tmp_path / "committed"
+    monkeypatch.setattr(mf, "COMMITTED_OUT", committed)
+    fake_run(tmp_path / "data", "tetris", "fixed0.9", 1, np.random.default_rng(0))
+    with pytest.raises(SystemExit) as e:
+        mf.main(["--data", str(tmp_path / "data")])
+    assert e.value.code == 2
+    assert capsys.readouterr() == ("", f"make_figures.py: error: --data {tmp_path / 'data'} needs "
+                                       "--out, so the committed figures are not overwritten with "
+                                       "its results\n")
+    assert not committed.exists()
+
+
+@pytest.mark.parametrize("with_out", [False, True])
+def test_make_figures_refuses_a_data_folder_that_does_not_exist(tmp_path, monkeypatch, capsys,
+                                                                 with_out):
+    """A mistyped --data would empty tables.md: one line, exit status 2, nothing written."""
+    committed, out = tmp_path / "committed", tmp_path / "out"
+    monkeypatch.setattr(mf, "COMMITTED_OUT", committed)
+    with pytest.raises(SystemExit) as e:
+        mf.main(["--data", str(tmp_path / "nope")] + (["--out", str(out)] if with_out else []))
+    assert e.value.code == 2
+    assert capsys.readouterr() == (
+        "", f"make_figures.py: error: --data {tmp_path / 'nope'}: no such folder\n")
+    assert not committed.exists() and not out.exists()
+
+
 def test_a_compact_run_gives_the_same_curve_and_table_as_its_whole_log(tmp_path):
     """make_figures reads a compact Tetris run (train.csv, figures/compact.py) as its games: weighted by
     each block's games, the step-binned curve and the maximum are those of the whole log."""
@@ -314,39 +361,44 @@ def test_a_compact_run_gives_the_same_curve_and_table_as_its_whole_log(tmp_path)
     fake_run(tmp_path / "whole", "tetris", "fixed0.9", 1, np.random.default_rng(0), episodes=400, updates=40)
     run = tmp_path / "whole" / "tetris" / "Env-v0__fixed0.9__s1"
     compact.compact_run(run, tmp_path / "compact" / "tetris" / run.name, every=4)
-    whole, compacted = mf.read_training(run), mf.read_training(tmp_path / "compact" / "tetris" / run.name)
+    whole = logs.read_training(run)
+    compacted = logs.read_training(tmp_path / "compact" / "tetris" / run.name)
     assert compacted["weight"].sum() == len(whole["lines"]) and (compacted["weight"] > 1).all()
     edges = np.r_[0, np.arange(1, 11) * 400 + 1]  # bins on block boundaries: a block's games are <= its last step
-    assert np.allclose(mf.binned_by_step(whole["global_step"], whole["lines"], edges),
-                       mf.binned_by_step(compacted["global_step"], compacted["lines"], edges, compacted["weight"]))
+    assert np.allclose(stats.binned_by_step(whole["global_step"], whole["lines"], edges),
+                       stats.binned_by_step(compacted["global_step"], compacted["lines"], edges,
+                                            compacted["weight"]))
     assert compacted["lines_max"].max() == whole["lines"].max()
-    assert mf.weighted_tail_mean(whole["lines"], whole["weight"], 0.1) == whole["lines"][-40:].mean()
-    assert mf.weighted_tail_mean(np.arange(5.0), np.ones(5), 0.1) == 4.0  # at least one episode
+    assert (stats.weighted_tail_mean(whole["lines"], whole["weight"], 0.1)
+            == whole["lines"][-40:].mean())
+    assert stats.weighted_tail_mean(np.arange(5.0), np.ones(5), 0.1) == 4.0  # at least one episode
     values, games = np.array([1.0, 2.0, 10.0]), np.array([50.0, 30.0, 20.0])  # the last blocks covering the fraction
-    assert mf.weighted_tail_mean(values, games, 0.2) == 10.0
-    assert mf.weighted_tail_mean(values, games, 0.25) == pytest.approx((2 * 30 + 10 * 20) / 50)
+    assert stats.weighted_tail_mean(values, games, 0.2) == 10.0
+    assert stats.weighted_tail_mean(values, games, 0.25) == pytest.approx((2 * 30 + 10 * 20) / 50)
 
 
 def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma():
     steps = np.arange(1, 11) * 100.0
-    assert mf.eval_score(steps, np.arange(10.0)) == 8.5  # evaluations at 900 and 1000
+    assert stats.eval_score(steps, np.arange(10.0)) == 8.5  # evaluations at 900 and 1000
     evals = {"adaptive": {s: (steps, np.full(10, 10.0 + s)) for s in range(1, 6)},
              "fixed0.9": {s: (steps, np.full(10, 5.0 + s)) for s in range(1, 6)},
              "fixed0.5": {s: (steps, np.full(10, 1.0 + 0.1 * s)) for s in range(1, 6)}}
-    table = mf.eval_table("tetris", evals, left_out=2)
-    low, high = mf.t_interval([11.0, 12, 13, 14, 15])
+    table = tables.eval_table("tetris", evals, left_out=2)
+    low, high = stats.t_interval([11.0, 12, 13, 14, 15])
     assert f"| adaptive (5 seeds) | 13 [{low:.4g}, {high:.4g}] |" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
     assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table and "2 unfinished runs left out" in table
     # started: at least 5% of the best mean (13): 0.65; gamma = 0.5's seeds score 1.1-1.5, all started
     assert "| 5 of 5 | +0% | 1.1, 1.2, 1.3, 1.4, 1.5 |" in table  # constant curves: no rise
     evals["fixed0.5"] = {s: (steps, np.full(10, 0.1 * s)) for s in range(1, 6)}  # 0.1-0.5: none above 0.65
-    assert "| 0 of 5 | +0% | 0.1, 0.2, 0.3, 0.4, 0.5 |" in mf.eval_table("tetris", evals)
+    assert "| 0 of 5 | +0% | 0.1, 0.2, 0.3, 0.4, 0.5 |" in tables.eval_table("tetris", evals)
     # rise: S(B) averages the evaluations at 900 and 1000, S(0.8 B) those in (640, 800]: 700 and 800
     rising = {1: (steps, np.arange(1, 11.0)), 2: (steps, 2 * np.arange(1, 11.0))}
     now, before = (9.5 + 19) / 2, (7.5 + 15) / 2
-    assert mf.last_rise(rising) == pytest.approx((now - before) / now)
-    assert f"| +{(now - before) / now:.0%} | 9.5, 19 |" in mf.eval_table("tetris", {"fixed0.5": rising})
-    assert mf.last_rise({1: (np.array([900.0, 1000.0]), np.ones(2))}) is None  # no evaluation before the window
+    assert stats.last_rise(rising) == pytest.approx((now - before) / now)
+    assert (f"| +{(now - before) / now:.0%} | 9.5, 19 |"
+            in tables.eval_table("tetris", {"fixed0.5": rising}))
+    # no evaluation before the window
+    assert stats.last_rise({1: (np.array([900.0, 1000.0]), np.ones(2))}) is None
 
 
 def test_take_off_table_by_hand():
@@ -354,28 +406,32 @@ def test_take_off_table_by_hand():
     late = np.r_[np.zeros(7), np.full(3, 20.0)]  # takes off at 800; score 20, S(0.8 B) = (0 + 20) / 2 = 10: +50%
     evals = {"fixed0.9": {1: (steps, np.full(10, 20.0)), 2: (steps, late)}, "fixed0.99": {1: (steps, np.full(10, 0.5))}}
     # best mean score 20, so taking off needs 5; gamma = 0.99's 0.5 never does
-    assert mf.take_off_step(steps, late, 5.0) == 800.0 and mf.take_off_step(steps, late, 25.0) is None
-    table = mf.take_off_table(evals, 0.25 * 20)
+    assert stats.take_off_step(steps, late, 5.0) == 800.0
+    assert stats.take_off_step(steps, late, 25.0) is None
+    table = tables.take_off_table(evals, 0.25 * 20)
     assert "| γ = 0.9 | 100: 20 (+0%) | 800: 20 (+50%) |" in table and "| γ = 0.99 | –: 0.5 (+0%) |  |" in table
     assert "at least 25% of the best setting's mean (5;" in table
-    assert "20% needs" in mf.eval_table("tetris", {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}})
-    low, high = mf.difference_ci([1.0, 2, 3], [1.0, 2, 3])
+    spread = {"fixed0.5": {1: (steps, np.ones(10)), 2: (steps, np.full(10, 3.0))}}
+    assert "20% needs" in tables.eval_table("tetris", spread)
+    low, high = stats.difference_ci([1.0, 2, 3], [1.0, 2, 3])
     assert low < 0 < high
-    assert mf.resolved_difference([1.0, 2, 3], [1.0, 2, 3])[3] == 0
-    assert mf.resolved_difference([11.0, 12, 13], [1.0, 2, 3])[3] == 1
-    assert mf.seeds_for_precision([9.0, 10, 11]) == 4  # t_2 x 1 / sqrt(3) = 2.48 > 2; t_3 x 1 / 2 = 1.59 <= 2
-    assert mf.seeds_for_precision([9.0, 10, 11], target=0.05) > 16  # half-width 0.5 needs (2 x 1 / 0.5)^2 and more
-    assert mf.seeds_for_precision([0.0, 0.0]) == math.inf
+    assert stats.resolved_difference([1.0, 2, 3], [1.0, 2, 3])[3] == 0
+    assert stats.resolved_difference([11.0, 12, 13], [1.0, 2, 3])[3] == 1
+    # t_2 x 1 / sqrt(3) = 2.48 > 2; t_3 x 1 / 2 = 1.59 <= 2
+    assert stats.seeds_for_precision([9.0, 10, 11]) == 4
+    # half-width 0.5 needs (2 x 1 / 0.5)^2 and more
+    assert stats.seeds_for_precision([9.0, 10, 11], target=0.05) > 16
+    assert stats.seeds_for_precision([0.0, 0.0]) == math.inf
 
 
 def test_t_quantiles_and_intervals_by_known_values():
-    assert mf.t_quantile(0.975, 1) == pytest.approx(12.706, abs=2e-3)
-    assert mf.t_quantile(0.975, 4) == pytest.approx(2.776, abs=1e-3)
-    assert mf.t_quantile(0.975, 1000) == pytest.approx(1.962, abs=1e-3)
-    low, high = mf.t_interval([1.0, 2, 3, 4, 5])  # mean 3, sd 1.581: 3 ± 2.776 x 0.7071
+    assert stats.t_quantile(0.975, 1) == pytest.approx(12.706, abs=2e-3)
+    assert stats.t_quantile(0.975, 4) == pytest.approx(2.776, abs=1e-3)
+    assert stats.t_quantile(0.975, 1000) == pytest.approx(1.962, abs=1e-3)
+    low, high = stats.t_interval([1.0, 2, 3, 4, 5])  # mean 3, sd 1.581: 3 ± 2.776 x 0.7071
     assert (low, high) == pytest.approx((3 - 1.9630, 3 + 1.9630), abs=1e-3)
     # Welch with equal sizes and variances: df = 2 (n - 1), the pooled t interval
-    low, high = mf.welch_interval([1.0, 2, 3, 4, 5], [0.0, 1, 2, 3, 4])
+    low, high = stats.welch_interval([1.0, 2, 3, 4, 5], [0.0, 1, 2, 3, 4])
     assert (low, high) == pytest.approx((1 - 2.306 * 1.0, 1 + 2.306 * 1.0), abs=2e-3)
 
 
@@ -422,7 +478,7 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
                "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
                                  "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
                "arm_continuing": ({"adaptive": scores(10, 2), "fixed0.75": scores(11, 2), "fixed0.99": scores(2)}, finals)}
-    table = mf.claims_table(results)
+    table = claims.claims_table(results)
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
     assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
     assert rows[("| adaptive is near the best fixed γ", "episodic arm")].startswith("holds")
@@ -431,40 +487,48 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows[("| γ1 meets near the best fixed γ", "episodic arm")].startswith("fails: the nearest fixed γ, 0.5,")
     assert rows[("| γ = 0.99 is worst", "continuing arm")].startswith("holds")
     assert rows[("| the highest fixed γ is best", "episodic arm")] == "holds: γ = 0.98 has the best mean |"
+
+    def verdicts(task, scores_by_setting, gamma1=finals):
+        """{claim: verdict} of the claims table of one task."""
+        table = claims.claims_table({task: (scores_by_setting, gamma1)})
+        return {r.split(" | ")[0]: r.split(" | ")[-1] for r in table.splitlines()}
+
     low = {"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.5, 0.01), "fixed0.5": scores(0.91, 0.01)}
-    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_episodic": (low, finals)}).splitlines()}
+    rows = verdicts("arm_episodic", low)
     assert rows["| the highest fixed γ is best"] == "fails: below γ = 0.5 |"
     near = {"adaptive": [0.8, 0.85, 0.9, 0.95, 1.0], "fixed0.98": scores(0.9, 0.01), "fixed0.5": scores(0.5, 0.01)}
-    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_episodic": (near, finals)}).splitlines()}
+    rows = verdicts("arm_episodic", near)
     assert rows["| adaptive is near the best fixed γ"].startswith("not resolved: a CI reaches past ±10%")
-    tied = mf.claims_table({"tetris": ({"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}, finals)})
-    assert "| not resolved: no fixed γ is resolved from the best |" in tied
+    tied = {"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}
+    assert ("| not resolved: no fixed γ is resolved from the best |"
+            in claims.claims_table({"tetris": (tied, finals)}))
     # gamma1 meets at 0.76, nearest 0.75, tied with the best (0.9); 0.99 is resolved below 0.9
     nearby = {"adaptive": scores(9), "fixed0.75": scores(9.5), "fixed0.9": scores(10), "fixed0.99": scores(1, 0.1)}
-    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"tetris": (nearby, finals)}).splitlines()}
+    rows = verdicts("tetris", nearby)
     assert rows["| γ1 meets near the best fixed γ"] == ("holds: the nearest fixed γ, 0.75, is tied with the best, 0.9; "
                                                        "resolved below it: 0.99 |")
-    assert "a fair coin's mean meeting point, 0.745 (nearest 0.75), would hold too |" in mf.claims_table(
-        {"tetris": (nearby, finals)})
+    assert ("a fair coin's mean meeting point, 0.745 (nearest 0.75), would hold too |"
+            in claims.claims_table({"tetris": (nearby, finals)}))
     far = {"adaptive": scores(9), "fixed0.75": scores(1, 0.1), "fixed0.9": scores(10), "fixed0.99": scores(9.5)}
-    assert "(nearest 0.75), would fail | holds: the nearest fixed γ, 0.9, is the best |" in mf.claims_table(
-        {"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})})
+    assert ("(nearest 0.75), would fail | holds: the nearest fixed γ, 0.9, is the best |"
+            in claims.claims_table({"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})}))
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
-    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (wide, finals)}).splitlines()}
+    rows = verdicts("arm_continuing", wide)
     assert rows["| γ = 0.99 is worst"] == "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75 |"
     swapped = {"adaptive": scores(10, 2), "fixed0.75": scores(1, 0.1), "fixed0.99": scores(5, 0.1)}
-    rows = {r.split(" | ")[0]: r.split(" | ")[-1] for r in mf.claims_table({"arm_continuing": (swapped, finals)}).splitlines()}
+    rows = verdicts("arm_continuing", swapped)
     assert rows["| γ = 0.99 is worst"] == "fails: above γ = 0.75 |"
 
 
 def test_non_training_share_from_the_grids_process_times(tmp_path):
     write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
-    assert mf.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
+    assert logs.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
     (tmp_path / "final.json").write_text("{}")
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,40.0,41,0\n0,60.0,61,3\n")
-    assert mf.non_training_share(tmp_path) == pytest.approx(0.1)  # stopped, resumed: both processes timed
+    # stopped, resumed: both processes timed
+    assert logs.non_training_share(tmp_path) == pytest.approx(0.1)
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,60.0,61,3\n")
-    assert mf.non_training_share(tmp_path) is None  # the first process was not timed
+    assert logs.non_training_share(tmp_path) is None  # the first process was not timed
 
 
 # ---- the README's copies of the script's tables ---------------------------------------------------
@@ -473,17 +537,18 @@ def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path
     (tmp_path / "figures" / "t.md").write_text("# T\n\n### A\n\n| a |\n|---|\n| 1 |\n\n### B\n\nb\n")
     block = '<!-- copied by make_figures.py --readme from figures/t.md, "{}" -->\nstale\n<!-- end of copy -->'
     text = "intro\n" + block.format("A") + "\nmiddle\n" + block.format("B") + "\nend\n"
-    synced = mf.sync_readme(text, tmp_path)
+    synced = tables.sync_readme(text, tmp_path)
     assert synced == ("intro\n" + block.format("A").replace("stale\n", "| a |\n|---|\n| 1 |\n") + "\nmiddle\n"
                       + block.format("B").replace("stale\n", "b\n") + "\nend\n")
-    assert mf.sync_readme(synced, tmp_path) == synced
+    assert tables.sync_readme(synced, tmp_path) == synced
     with pytest.raises(ValueError, match='figures/t.md, "C"'):
-        mf.sync_readme(block.format("C"), tmp_path)
+        tables.sync_readme(block.format("C"), tmp_path)
 
 
 def test_the_readme_tables_are_copies_of_the_committed_tables():
     """Every marked table in README.md is word for word the section of tables.md or pilot.md it names:
     run `python figures/make_figures.py --readme` after collecting runs."""
     readme = (ROOT / "README.md").read_text()
-    assert mf.COPY.search(readme), "README.md has no copied tables"
-    assert mf.sync_readme(readme, ROOT) == readme, "README.md is behind figures/: run make_figures.py --readme"
+    assert tables.COPY.search(readme), "README.md has no copied tables"
+    assert tables.sync_readme(readme, ROOT) == readme, (
+        "README.md is behind figures/: run make_figures.py --readme")

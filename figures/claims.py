@@ -1,0 +1,121 @@
+"""The paper's claims, each checked on the grids' eval scores: tables.md's section "The paper's
+claims, checked on the eval scores"."""
+
+import numpy as np
+
+from stats import COIN_MEETING, resolved_difference  # this folder, as the imports below
+from tables import fmt_interval
+from tasks import label
+
+
+def claims_table(results):
+    """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores
+    {setting: per seed}, final gamma1 {setting: {seed: g}})}. A difference counts as resolved only
+    where its Welch t CI and its bootstrap CI both exclude 0 (resolved_difference); otherwise the
+    verdict says 'not resolved'."""
+    lines = ["### The paper's claims, checked on the eval scores", "",
+             "Eval score: each finished run's mean over the evaluations in its last 20% of steps. "
+             "A difference is resolved where its 95% Welch t CI and its bootstrap CI over seeds "
+             "both exclude 0; intervals shown are Welch's (differences) and Student t (means). The "
+             "rules: *beats every fixed γ*, adaptive resolved above each; *near the best*, both "
+             "CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the best*, "
+             "the fixed γ nearest the mean meeting γ1 is the best or tied with it (not resolved "
+             "below it), while some fixed γ is resolved below the best (with the verdict a fair "
+             f"coin's mean meeting point, {COIN_MEETING:.3f}, would get: the yardstick of the "
+             "coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), no fixed γ "
+             "resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved below every "
+             "other setting, the increasing schedule included.", "",
+             "| claim | task | measured | verdict |", "|---|---|---|---|"]
+    names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+    skipped = []
+    for task, (scores, finals) in results.items():
+        fixed = {k: v for k, v in scores.items() if k.startswith("fixed")}
+        if "adaptive" not in scores or len(fixed) < 2 or min(map(len, scores.values())) < 2:
+            skipped.append(names[task])
+            continue
+        ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
+        best = ranked[0]
+        against = {k: resolved_difference(scores["adaptive"], fixed[k]) for k in ranked}
+        diff, welch, boot, _ = against[best]
+        measured = (f"adaptive {fmt_interval(scores['adaptive'])}; best fixed, {label(best)}, "
+                    f"{fmt_interval(fixed[best])}; "
+                    f"adaptive − it {diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}]")
+        if task == "arm_episodic":
+            band = 0.1 * np.mean(fixed[best])
+            # both intervals must lie in the band
+            lo, hi = min(welch[0], boot[0]), max(welch[1], boot[1])
+            verdict = ("holds: both CIs lie within ±10% of the best's score"
+                       if -band <= lo and hi <= band
+                       else "fails: adaptive is more than 10% below the best" if hi < -band
+                       else "fails the other way: adaptive is more than 10% above the best"
+                       if lo > band
+                       else "not resolved: a CI reaches past ±10% of the best's score")
+            lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | "
+                         f"{verdict} |")
+        else:
+            beaten = [k for k in ranked if against[k][3] > 0]
+            verdict = ("holds: above every fixed γ" if len(beaten) == len(ranked) else
+                       f"fails: below {label(best)}" if against[best][3] < 0 else
+                       f"not resolved: above {len(beaten)} of {len(ranked)} fixed γ, not resolved "
+                       f"from {', '.join(label(k) for k in ranked if k not in beaten)}")
+            lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | "
+                         f"{verdict} |")
+        met = np.array(list(finals["adaptive"].values()))
+        top = [k for k in ranked
+               if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
+        def nearest_fixed(gamma):
+            return f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
+        def meets_near_best(gamma):
+            """(kind, verdict) for a mean meeting point gamma."""
+            nearest = nearest_fixed(gamma)
+            if nearest not in top:
+                return "fails", (f"fails: the nearest fixed γ, {nearest[5:]}, is resolved below "
+                                 "the best")
+            if len(top) == len(fixed):
+                return "not resolved", "not resolved: no fixed γ is resolved from the best"
+            below = ", ".join(k[5:] for k in ranked if k not in top)
+            return "holds", (f"holds: the nearest fixed γ, {nearest[5:]}, is the best"
+                             if nearest == best else
+                             f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, "
+                             f"{best[5:]}; resolved below it: {below}")
+        coin = {"holds": "hold too", "fails": "fail",
+                "not resolved": "not be resolved"}[meets_near_best(COIN_MEETING)[0]]
+        lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 "
+                     f"{fmt_interval(met)}; fixed γ by mean score: "
+                     f"{', '.join(k[5:] for k in ranked)}; tied with the best: "
+                     f"{', '.join(k[5:] for k in top)}; a fair coin's mean meeting point, "
+                     f"{COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would "
+                     f"{coin} | {meets_near_best(met.mean())[1]} |")
+        if task == "arm_episodic":
+            highest = max(fixed, key=lambda k: float(k[5:]))
+            over_highest = {k: resolved_difference(fixed[k], fixed[highest]) for k in ranked}
+            above = [k for k in ranked if over_highest[k][3] > 0]
+            verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
+                       f"holds: {label(highest)} has the best mean" if highest == best else
+                       f"not resolved: {label(best)} has the higher mean")
+            diff, welch, _, _ = over_highest[best]
+            lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} "
+                         f"{fmt_interval(fixed[highest])}; best fixed, {label(best)}, "
+                         f"{fmt_interval(fixed[best])}; it − {label(highest)} {diff:+.3g} "
+                         f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
+        if task == "arm_continuing" and "fixed0.99" in fixed:
+            others = sorted((k for k in scores if k != "fixed0.99"),
+                            key=lambda k: np.mean(scores[k]))
+            worst = others[0]  # the lowest of the others
+            over_099 = {k: resolved_difference(scores[k], fixed["fixed0.99"]) for k in others}
+            diff, welch, _, _ = over_099[worst]
+            above = [k for k in others if over_099[k][3] > 0]
+            below = [k for k in others if over_099[k][3] < 0]
+            verdict = ("holds: below every other setting" if len(above) == len(others) else
+                       f"fails: above {', '.join(label(k) for k in below)}" if below else
+                       f"not resolved: below {len(above)} of {len(others)} other settings, not "
+                       f"resolved from {', '.join(label(k) for k in others if k not in above)}")
+            lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 "
+                         f"{fmt_interval(fixed['fixed0.99'])}; the lowest of the others, "
+                         f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99 "
+                         f"{diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
+    if skipped:
+        lines += ["", "Not checked (a setting with fewer than 2 finished seeds, or no adaptive "
+                  f"row): {', '.join(skipped)}."]
+    checked = any(line.startswith("| ") and not line.startswith("| claim") for line in lines)
+    return "\n".join(lines) + "\n" if checked else ""
