@@ -137,8 +137,8 @@ def planned_args(cmd):
 
 def differences(run_args, planned, free=FREE):
     """Names of the arguments outside `free` on which two runs' args.json (or a run's and the plan)
-    differ; ['version'] if the agent's arguments themselves changed between them. make_figures.py
-    uses it too, with the seed free and the budget not."""
+    differ; ['version'] if the agent's arguments themselves changed between them. logs.py uses it
+    too (make_figures.py's reading of a task's runs), with the seed free and the budget not."""
     if set(run_args) != set(planned):
         return ["version"]
     return [k for k in planned if k not in free and run_args[k] != planned[k]]
@@ -226,9 +226,11 @@ def reap(proc, run_dir, started, wait=False):
     return code
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description="Run the grids of discount settings x seeds of one or more tasks.",
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+def argument_parser():
+    """grid.py's command line."""
+    parser = argparse.ArgumentParser(
+        description="Run the grids of discount settings x seeds of one or more tasks.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("tasks", nargs="+", choices=sorted(GRIDS), metavar="TASK",
                         help=f"one or more of: {', '.join(sorted(GRIDS))}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
@@ -249,6 +251,28 @@ def main(argv=None):
     parser.add_argument("--skip-committed", action="store_true",
                         help="count a run as finished when --data-root holds its final.json at the grid's budget "
                              "and arguments (finish a grid on a machine without its runs/ folder)")
+    return parser
+
+
+def collect_command(args, parser, tasks):
+    """The command that collects this grid's runs when they are done: its tasks, and those of
+    --seeds, --gammas, --total-steps, --runs-root and --data-root that were given (not their
+    defaults), as one shell line to run from the repository root."""
+    words = ["python", "figures/grid.py", *tasks]
+    if args.seeds != parser.get_default("seeds"):
+        words += ["--seeds", str(args.seeds)]
+    if args.gammas:
+        words += ["--gammas", *args.gammas]
+    if args.total_steps != parser.get_default("total_steps"):
+        words += ["--total-steps", str(args.total_steps)]
+    for option, folder in (("--runs-root", args.runs_root), ("--data-root", args.data_root)):
+        if Path(folder).resolve() != parser.get_default(option[2:].replace("-", "_")).resolve():
+            words += [option, rel(folder)]
+    return shlex.join(words + ["--collect"])
+
+
+def main(argv=None):
+    parser = argument_parser()
     args = parser.parse_args(argv)
     try:
         run_grid(args, parser)
@@ -344,8 +368,8 @@ def run_grid(args, parser):
     bar.close()
     for run_dir in failed:
         print(f"failed: {run_dir} (see its stdout.log)")
-    print(f"when the runs are done: python figures/grid.py {' '.join(tasks)} --collect (copies the logs into "
-          "figures/data/)")
+    print(f"when the runs are done, copy their logs into {rel(args.data_root)}/ with: "
+          f"{collect_command(args, parser, tasks)}")
     sys.exit(1 if failed else 0)
 
 

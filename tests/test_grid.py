@@ -1,5 +1,6 @@
 """Tests of figures/grid.py: what counts as a finished run, and what --collect may replace."""
 import json
+import shlex
 import time
 import sys
 from pathlib import Path
@@ -52,12 +53,17 @@ def test_logs_reach_the_data_folder_only_through_collect(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         grid.main([*base, "--total-steps", "8192"])
     assert e.value.code == 0 and not data.exists()
+    # the closing hint: the whole command that collects these runs, every option given but --jobs
+    hint = capsys.readouterr().out.splitlines()[-1]
+    command = (f"python figures/grid.py tetris_adaptive --seeds 1 --total-steps 8192 --runs-root "
+               f"{runs} --data-root {data} --collect")
+    assert hint == f"when the runs are done, copy their logs into {data}/ with: {command}"
     (run_dir, _), = grid.plan("tetris_adaptive", [1], 8192, runs)
     assert json.loads((run_dir / "final.json").read_text())["total_steps"] == 8192
     with pytest.raises(SystemExit) as e:  # the same grid again: finished, nothing to run
         grid.main([*base, "--total-steps", "8192"])
     assert e.value.code == 0 and "1 finished, 0 to go" in capsys.readouterr().out
-    grid.main([*base, "--collect", "--total-steps", "8192"])
+    grid.main(shlex.split(command)[2:])  # the hint's command collects the run
     target = data / "tetris_adaptive" / run_dir.name
     assert sorted(p.name for p in target.iterdir()) == ["args.json", "episodes.csv.gz", "evals.csv", "final.json",
                                                         "process_cpu.csv", "updates.csv.gz"]
@@ -176,3 +182,25 @@ def test_gammas_runs_only_the_settings_named(tmp_path, capsys):
         grid.main(["tetris", "--gammas", "0.8", "--print-commands", "--runs-root", str(tmp_path)])
     assert stop.value.code == 2
     assert "0.8 is not a setting of tetris" in capsys.readouterr().err
+
+
+def test_the_collect_hint_names_the_options_given():
+    """The command grid.py prints for collecting a grid's runs: its tasks (each once) and the
+    options that change which runs they are or where they are, when not the defaults."""
+    parser = grid.argument_parser()
+
+    def hint(*argv):
+        args = parser.parse_args(argv)
+        return grid.collect_command(args, parser, list(dict.fromkeys(args.tasks)))
+
+    assert hint("tetris") == "python figures/grid.py tetris --collect"
+    assert hint("tetris", "--seeds", "10", "--gammas", "adaptive", "0.7", "--jobs", "1") == (
+        "python figures/grid.py tetris --seeds 10 --gammas adaptive 0.7 --collect")
+    assert hint("tetris", "arm_episodic", "tetris", "--seeds", "5", "--order", "task") == (
+        "python figures/grid.py tetris arm_episodic --collect")  # 5 seeds: the default
+    assert hint("arm_continuing", "--total-steps", "1000", "--runs-root", "/tmp/my runs",
+                "--data-root", str(grid.ROOT / "figures" / "data")) == (
+        "python figures/grid.py arm_continuing --total-steps 1000 --runs-root '/tmp/my runs' "
+        "--collect")
+    assert hint("tetris", "--runs-root", str(grid.ROOT / "elsewhere")) == (
+        "python figures/grid.py tetris --runs-root elsewhere --collect")  # from the repository root
