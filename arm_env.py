@@ -146,6 +146,8 @@ class ArmEnv(gym.Env):
     # class attribute, so envs pickled before it existed (sac_adg.py checkpoints) still step.
     _steps_beyond_end = None
 
+    # departs from section 5.2: noise_std=0.03 rad, where the paper's eps ~ N(0, 1) (1 rad)
+    # dwarfs beta; and max_goal_distance=1.0 rad, where the paper draws goals anywhere
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
                  obstacles=None, max_goal_distance=1.0, render_mode=None):
@@ -191,6 +193,8 @@ class ArmEnv(gym.Env):
         self.min_goal_distance = float(min_goal_distance)
         self.max_goal_distance = math.inf if max_goal_distance is None else float(max_goal_distance)
 
+        # departs from section 5.2: actions in [-1, 1], where the paper writes (0, 1), with which
+        # q_{t+1} = q_t + beta a_t + eps_t could only move the joints up
         self.action_space = spaces.Box(-1.0, 1.0, (n_links,), np.float32)
         high = np.concatenate([np.ones(2 * n_links), np.full(n_links, 2.0)]).astype(np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
@@ -301,6 +305,8 @@ class ArmEnv(gym.Env):
         self._q_goal = self._as_config(value, "q_goal")
 
     def _get_obs(self):
+        # departs from section 5.2: the state is q_t alone in the paper; the observation adds
+        # the goal, drawn anew each episode, which a policy must see to know where to go
         q = self._q
         return np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]
                         + [(g - x) / math.pi for g, x in zip(self._q_goal, q)], dtype=np.float32)

@@ -1,23 +1,19 @@
 """PPO with two critics and the adaptive discount factor (Kim et al., Sensors 2022, Algorithm A1).
 
-    python ppo_adg.py --gamma adaptive --seed 1          # Algorithm A1 on Tetris-v0
-    python ppo_adg.py --gamma 0.9 --env-id CartPole-v1 --num-envs 4 --num-minibatches 4   # plain PPO, fixed gamma
-    python ppo_adg.py --gamma increasing                 # the Eq. 23 baseline
+    python ppo_adg.py --gamma adaptive --seed 1     # Algorithm A1 on Tetris-v0
+    python ppo_adg.py --gamma 0.9 --seed 1          # plain PPO with a fixed discount, one critic
+    python ppo_adg.py --gamma increasing --seed 1   # the Eq. 23 baseline
+    python ppo_adg.py --gamma 0.99 --env-id CartPole-v1 --num-envs 4 --num-minibatches 4
 
-CleanRL-style: arguments, equations, networks, envs, run folder, then Algorithm A1's loop; `python play.py RUN` watches.
+Read it beside Algorithm A1 (paper, Appendix A): the arguments, the equations (Eq. 12, 13, 18,
+23), the networks, the envs, the PPO step (Eq. 16, 17), then `train`, whose loop follows A1 line
+by line. Run management (folders, logs, checkpoints, signals) is in run_folder.py.
+`python play.py RUN_FOLDER` watches a trained agent play.
 """
-import argparse
-import contextlib
-import csv
-import dataclasses
 import functools
-import json
 import math
 import os
-import signal
-import sys
-import time
-import typing
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -25,81 +21,84 @@ import torch
 import torch.nn as nn
 from tqdm import tqdm
 
+import run_folder
+from run_folder import RunFolder, Stopwatch, UserError, arg, evaluation_due, flag, parse_gamma
+
 AGENT = "ppo_adg"
-RESUME_OVERRIDES = ("total_steps", "checkpoint_minutes", "progress", "torch_threads", "device")  # --resume may change
 
 
-def arg(default, help):
-    return dataclasses.field(default=default, metadata={"help": help})
-
-
-@dataclasses.dataclass
+@dataclass
 class Args:
-    gamma: str = arg("adaptive", "'adaptive' (Algorithm A1), 'increasing' (Eq. 23) or a fixed discount in (0, 1)")
+    gamma: str = arg("adaptive", "'adaptive' (Algorithm A1), 'increasing' (Eq. 23) or a fixed "
+                                 "discount in (0, 1)")
     seed: int = arg(1, "seed of torch, numpy and the envs")
     env_id: str = arg("Tetris-v0", "Gymnasium id with a Discrete action space")
-    total_steps: int | None = arg(2_000_000, "env steps over all envs, rounded up to whole updates (resume: the run's)")
+    total_steps: int | None = arg(2_000_000, "env steps over all envs, rounded up to whole "
+                                             "updates (resume: the run's own)")
     num_envs: int = arg(64, "parallel envs (the paper's parallel agents)")
     num_steps: int = arg(128, "rollout length per env and update (T of Eq. 18)")
     lr: float = arg(1e-3, "Adam learning rate (actor and critics)")
     update_epochs: int = arg(4, "passes over each rollout")
     num_minibatches: int = arg(16, "minibatches per pass")
     clip_coef: float = arg(0.2, "PPO clip epsilon of Eq. 16")
-    ent_coef: float = arg(0.01, "entropy bonus")
+    ent_coef: float = arg(0.01, "entropy bonus (not in Eq. 16)")
     vf_coef: float = arg(0.5, "weight of the critic losses")
-    max_grad_norm: float = arg(0.5, "gradient-norm clip, per network")
-    gae_lambda: float = arg(1.0, "1.0 is Eq. 18 exactly; < 1 uses GAE(lambda)")
-    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): A1 line 5's G_t(gamma_i)")
-    net: str = arg("auto", "'columns' (Tetris: Conv1d across the board's columns), 'mlp', 'auto': columns on Tetris")
-    hidden: str = arg("64,64", "channels (columns) or hidden layer sizes (mlp) of the actor and of each critic")
-    gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: the start")
-    gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: the cap")
+    max_grad_norm: float = arg(0.5, "gradient-norm clip, per network (not in the paper)")
+    gae_lambda: float = arg(1.0, "1.0 is Eq. 18; < 1 uses GAE(lambda)")
+    critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): A1 line "
+                                   "5's G_t(gamma_i)")
+    net: str = arg("auto", "'columns' (Tetris: Conv1d across the board's columns), 'mlp', or "
+                           "'auto': columns on Tetris, mlp elsewhere")
+    hidden: str = arg("64,64", "channels (columns) or hidden layer sizes (mlp) of the actor and "
+                               "of each critic")
+    gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: start")
+    gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: cap")
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
-    max_episode_steps: int | None = arg(None, "time limit per game/episode (None: the env's; Tetris has none)")
+    max_episode_steps: int | None = arg(None, "time limit per game (None: the env's; Tetris "
+                                              "has none)")
     eval_every: int = arg(1_000_000, "env steps between greedy evaluations (0: none)")
-    eval_episodes: int = arg(50, "games (episodes) per evaluation, on boards seeded apart from training")
+    eval_episodes: int = arg(50, "games per evaluation, on boards seeded apart from training")
     eval_max_steps: int = arg(10_000, "cap on an evaluation game's length")
     runs_root: str = arg("runs", "folder of the run folders")
     run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
-    checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, SIGTERM and the end)")
+    checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, "
+                                         "SIGTERM and the end)")
     torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
-    device: str = arg("cpu", "'cpu', or 'cuda' for a GPU (results differ from cpu's in the last digits)")
+    device: str = arg("cpu", "'cpu', or 'cuda' for a GPU (results differ from cpu's in the "
+                             "last digits)")
     progress: bool = arg(True, "a tqdm progress bar")
 
 
-class UserError(ValueError):
-    """Bad input (an argument, a checkpoint, a run folder): main() prints one line and exits 2."""
-
-
-def parse_gamma(text):
-    """--gamma's value: 'adaptive', 'increasing' or a float strictly inside (0, 1)."""
-    if text in ("adaptive", "increasing"):
-        return text
-    with contextlib.suppress(TypeError, ValueError):
-        if 0.0 < float(text) < 1.0:  # nan fails too
-            return float(text)
-    raise UserError(f"--gamma must be 'adaptive', 'increasing' or a float in (0, 1), got {text!r}")
+CHOICES = {"critic_target": ("td", "mc"), "net": ("auto", "columns", "mlp"),
+           "device": ("cpu", "cuda")}
+POSITIVE = ("total_steps", "num_envs", "num_steps", "update_epochs", "num_minibatches",
+            "max_episode_steps", "lr", "clip_coef", "vf_coef", "max_grad_norm", "c",
+            "eval_episodes", "eval_max_steps", "checkpoint_minutes", "torch_threads")
 
 
 def check_args(args):
-    """Raise UserError naming the first bad argument, so a run never starts on one."""
+    """Raise UserError naming the first bad argument, so that a run never starts on one."""
     parse_gamma(args.gamma)
-    for name, choices in (("critic_target", "td mc"), ("net", "auto columns mlp"), ("device", "cpu cuda")):
-        if getattr(args, name) not in choices.split():
-            raise UserError(f"--{name.replace('_', '-')} must be one of {choices}, got {getattr(args, name)!r}")
+    if not 0 <= args.seed < 2**31:
+        raise UserError(f"--seed must be an integer in [0, 2**31), got {args.seed}")
+    for name, allowed in CHOICES.items():
+        if getattr(args, name) not in allowed:
+            raise UserError(f"{flag(name)} must be one of {', '.join(allowed)}, "
+                            f"got {getattr(args, name)!r}")
     if args.device == "cuda" and not torch.cuda.is_available():
-        raise UserError(f"--device cuda: torch sees no CUDA device (this torch is {torch.__version__})")
-    if not all(h.strip().isdigit() and int(h) > 0 for h in str(args.hidden).split(",")):
-        raise UserError(f"--hidden must be comma-separated positive integers like 64,64, got {args.hidden!r}")
-    if args.total_steps is None and not args.resume:
+        raise UserError(f"--device cuda: torch sees no CUDA device (torch {torch.__version__})")
+    sizes = str(args.hidden).split(",")
+    if not all(size.strip().isdigit() and int(size) > 0 for size in sizes):
+        raise UserError(f"--hidden must be comma-separated positive integers like 64,64, "
+                        f"got {args.hidden!r}")
+    if args.total_steps is None:
         raise UserError("--total-steps must be given for a new run")
-    for name in ("total_steps num_envs num_steps update_epochs num_minibatches max_episode_steps lr clip_coef vf_coef "
-                 "max_grad_norm c eval_episodes eval_max_steps checkpoint_minutes torch_threads").split():
+    for name in POSITIVE:
         value = getattr(args, name)
-        if value is not None and not 0 < value < math.inf:  # also for nan; None: the env's limit, the run's budget
-            raise UserError(f"--{name.replace('_', '-')} must be > 0, got {value}")
-    if (args.num_envs * args.num_steps) % args.num_minibatches:
+        if value is not None and not 0 < value < math.inf:  # nan fails too; None: the env's
+            raise UserError(f"{flag(name)} must be > 0, got {value}")
+    if (args.num_envs * args.num_steps) % args.num_minibatches != 0:
         raise UserError("--num-envs * --num-steps must be divisible by --num-minibatches")
     if not (args.ent_coef >= 0 and args.eval_every >= 0 and 0 <= args.gae_lambda <= 1):
         raise UserError("need --ent-coef >= 0, --eval-every >= 0 and 0 <= --gae-lambda <= 1")
@@ -108,391 +107,518 @@ def check_args(args):
 
 
 def parse_args(argv=None):
-    """Args from the command line; a bad flag is one line and exit status 2, not a usage block."""
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0], allow_abbrev=False,  # see --total-steps
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
-    for f in dataclasses.fields(Args):
-        kind = {"action": argparse.BooleanOptionalAction} if f.type is bool else \
-            {"type": (typing.get_args(f.type) or [f.type])[0]}  # `int | None` parses as int
-        parser.add_argument("--" + f.name.replace("_", "-"), default=f.default, help=f.metadata["help"], **kind)
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args = Args(**vars(parser.parse_args(argv)))
-    if args.resume and not any(a.split("=")[0] == "--total-steps" for a in argv):
-        args.total_steps = None  # keep the run's own budget
-    return args  # checked by check_args when the run starts
+    """Args from the command line (run_folder.parse_args); checked when the run starts."""
+    return run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
 
 
-# ---- the adaptive discount factor: Eq. 12, 13, 23 and the advantage of Eq. 18 ----------------
+# ---- the adaptive discount factor: Eq. 13, 12, 23 and the advantage of Eq. 18 -------------------
 def correction(delta_prev, delta, eps=1e-8):
-    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t damps Eq. 12's step while the TD error moves a lot;
-    delta: batch mean of critic 1's squared one-step TD errors before the update, floored at eps; sigma = 1 at first."""
-    return 1.0 if delta_prev is None else 1.0 + abs(delta_prev - delta) / max(delta, eps)
+    """Eq. 13: sigma_t = 1 + |delta_{t-1} - delta_t| / delta_t, which damps Eq. 12's step while
+    the critic's TD error still moves a lot; 1 at the first update, delta floored at eps."""
+    if delta_prev is None:
+        return 1.0
+    return 1.0 + abs(delta_prev - delta) / max(delta, eps)
 
 
 def adapt_discounts(gamma1, gamma2, adv1_mean, adv2_mean, sigma, c):
-    """Eq. 12: by c / sigma, move gamma1 up if mean A(gamma1) < mean A(gamma2), gamma2 down if greater; nothing if
-    the means are equal or gamma1 == gamma2. A step stops at the other discount: they meet, adaptation is over."""
+    """Eq. 12 (A1 lines 7-13): gamma1 up by c / sigma if mean A(gamma1) < mean A(gamma2),
+    gamma2 down by c / sigma if greater, nothing if they are equal or gamma1 == gamma2."""
     if gamma1 >= gamma2 or adv1_mean == adv2_mean:
         return gamma1, gamma2
+    step = c / sigma
+    # departs from Eq. 12: a step stops at the other discount (the paper's gamma1 <= gamma2,
+    # section 4.1), so the two meet exactly and the rule is over
     if adv1_mean < adv2_mean:
-        return min(gamma1 + c / sigma, gamma2), gamma2
-    return gamma1, max(gamma2 - c / sigma, gamma1)
+        return min(gamma1 + step, gamma2), gamma2
+    return gamma1, max(gamma2 - step, gamma1)
 
 
 def increase_discount(gamma, final=0.99):
-    """Eq. 23, the 'progressively increasing' baseline: gamma_{k+1} = 1 - 0.98 (1 - gamma_k) <= final."""
+    """Eq. 23, the 'progressively increasing' baseline: gamma <- 1 - 0.98 (1 - gamma), up to
+    its final value 0.99."""
     return min(1.0 - 0.98 * (1.0 - gamma), final)
 
 
-def advantages(rewards, values, last_value, terminated, gamma, lam=1.0):
-    """Eq. 18 on a (T, N) rollout: A_t(gamma) = r_{t+1} + ... + gamma^{T-1-t} V(s_T) - V(s_t), last_value (N,) = V(s_T),
-    as float64. terminated[t, n]: step t ended env n's game, no bootstrap across it (train() also marks time-limit cuts,
-    gamma V(final obs) added to their reward). lam = 1: Eq. 18; lam < 1: GAE(lambda), lam = 0 the one-step TD error."""
-    rewards, values = np.asarray(rewards, np.float64), np.asarray(values, np.float64)
-    notdone, adv = 1.0 - np.asarray(terminated, np.float64), np.zeros_like(values)
-    next_value, running = np.asarray(last_value, np.float64), 0.0
+def advantages(rewards, values, last_value, terminated, gamma, lam=1.0, cut_values=None):
+    """Eq. 18 (A1 lines 5-6) on a (T, N) rollout, in float64:
+
+        A_t(gamma) = r_t + gamma r_{t+1} + ... + gamma^{T-1-t} r_{T-1} + gamma^{T-t} V(s_T) - V(s_t)
+
+    with last_value = V(s_T) of shape (N,). terminated[t, n]: step t ended env n's game, so
+    nothing is bootstrapped across it. cut_values[t, n]: V(final obs) where a time limit cut
+    the game at step t, which is not a game over: gamma V(final obs) joins that step's reward.
+    lam = 1 is Eq. 18; lam < 1 is GAE(lambda); lam = 0 gives the one-step TD errors."""
+    rewards = np.asarray(rewards, np.float64)
+    if cut_values is not None:
+        rewards = rewards + gamma * cut_values
+    values = np.asarray(values, np.float64)
+    not_done = 1.0 - np.asarray(terminated, np.float64)
+    adv = np.zeros_like(values)
+    next_value = np.asarray(last_value, np.float64)
+    running = 0.0
     for t in reversed(range(len(rewards))):
-        td = rewards[t] + gamma * notdone[t] * next_value - values[t]
-        running = td + gamma * lam * notdone[t] * running
-        adv[t], next_value = running, values[t]
+        # departs from Eq. 18: V(s_T) is discounted by gamma^{T-t}, not the printed
+        # gamma^{T-1-t}, since the sum holds all T - t rewards from s_t on (T = 3, gamma = 0.5,
+        # r = (1, 3, 5), V(s_T) = 7: A_0 + V(s_0) = 4.625 here, 4.25 by the printed formula)
+        td_error = rewards[t] + gamma * not_done[t] * next_value - values[t]
+        running = td_error + gamma * lam * not_done[t] * running
+        adv[t] = running
+        next_value = values[t]
     return adv
 
 
+# ---- networks: the policy phi and the critics psi_1, psi_2 --------------------------------------
 def mlp(in_dim, hidden, out_dim, out_gain):
-    linears = [nn.Linear(a, b) for a, b in zip([in_dim, *hidden], [*hidden, out_dim])]
-    for linear in linears:  # CleanRL's init
-        nn.init.orthogonal_(linear.weight, out_gain if linear is linears[-1] else np.sqrt(2))
+    """A tanh MLP on the flattened observation, with CleanRL's orthogonal init."""
+    sizes = [in_dim, *hidden, out_dim]
+    layers = [nn.Flatten()]
+    for i in range(len(sizes) - 1):
+        linear = nn.Linear(sizes[i], sizes[i + 1])
+        last = i == len(sizes) - 2
+        if last:
+            nn.init.orthogonal_(linear.weight, out_gain)
+        else:
+            nn.init.orthogonal_(linear.weight, np.sqrt(2))
         nn.init.zeros_(linear.bias)
-    hidden_layers = [m for linear in linears[:-1] for m in (linear, nn.Tanh())]  # each hidden layer, then its tanh
-    return nn.Sequential(nn.Flatten(), *hidden_layers, linears[-1])
+        layers.append(linear)
+        if not last:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
 
 
 class ColumnNet(nn.Module):
-    """Tetris's (2, rows, cols) images: Conv1d layers (kernel 3, ReLU, `widths`) across columns, a column's cells its
-    channels, the piece's features added to each column's first; actor: slot s's 4 rotations from columns s, s + 1."""
+    """Tetris's (2, rows, cols) observation (board, piece) read column by column.
+
+    Conv1d layers (kernel 3, ReLU, `widths` channels) run across the columns; a column's cells
+    are its channels, and the piece image, through a linear layer, joins every column's first
+    layer. The actor's head scores slot s's 4 rotations from columns s and s + 1 (36 logits,
+    9 * rotation + slot as tetris.py numbers them); a critic's head is linear over all columns."""
 
     def __init__(self, obs_shape, widths, out_dim, out_gain):
         super().__init__()
         _, rows, cols = obs_shape
-        self.board, self.piece = nn.Conv1d(rows, widths[0], 3, padding=1), nn.Linear(rows * cols, widths[0])
-        convs = [nn.Conv1d(a, b, 3, padding=1) for a, b in zip(widths, widths[1:])]
-        self.body = nn.Sequential(*[m for conv in convs for m in (conv, nn.ReLU())])
-        self.head = nn.Conv1d(widths[-1], 4, 2) if out_dim > 1 else nn.Linear(widths[-1] * cols, 1)
+        self.is_actor = out_dim > 1
+        self.board = nn.Conv1d(rows, widths[0], 3, padding=1)
+        self.piece = nn.Linear(rows * cols, widths[0])
+        layers = []
+        for channels_in, channels_out in zip(widths, widths[1:]):
+            layers.append(nn.Conv1d(channels_in, channels_out, 3, padding=1))
+            layers.append(nn.ReLU())
+        self.body = nn.Sequential(*layers)
+        if self.is_actor:
+            self.head = nn.Conv1d(widths[-1], 4, 2)
+        else:
+            self.head = nn.Linear(widths[-1] * cols, 1)
         for layer in self.modules():  # CleanRL's init, as mlp()
             if isinstance(layer, (nn.Linear, nn.Conv1d)):
-                nn.init.orthogonal_(layer.weight, out_gain if layer is self.head else np.sqrt(2))
+                if layer is self.head:
+                    nn.init.orthogonal_(layer.weight, out_gain)
+                else:
+                    nn.init.orthogonal_(layer.weight, np.sqrt(2))
                 nn.init.zeros_(layer.bias)
 
-    def forward(self, x):  # (B, 2, rows, cols) -> (B, 36) logits (9 * rotation + slot, as tetris.py) or (B, 1) values
-        h = self.body(torch.relu(self.board(x[:, 0]) + self.piece(x[:, 1].flatten(1))[:, :, None]))
-        return self.head(h).flatten(1) if isinstance(self.head, nn.Conv1d) else self.head(h.flatten(1))
+    def forward(self, x):
+        """(B, 2, rows, cols) -> (B, 36) logits, or (B, 1) values."""
+        board = self.board(x[:, 0])
+        piece = self.piece(x[:, 1].flatten(1))
+        features = self.body(torch.relu(board + piece[:, :, None]))
+        if self.is_actor:
+            return self.head(features).flatten(1)
+        return self.head(features.flatten(1))
 
 
 def make_net(args, obs_shape, out_dim):
-    """The actor (out_dim = number of actions; CleanRL's near-uniform first policy) or a critic (out_dim = 1)."""
-    hidden, out_gain = [int(h) for h in args.hidden.split(",")], 1.0 if out_dim == 1 else 0.01
-    if args.net == "mlp" or (args.net == "auto" and args.env_id != "Tetris-v0"):
+    """The actor (out_dim = the number of actions, a near-uniform first policy) or a critic
+    (out_dim = 1). The paper does not give its network."""
+    hidden = [int(size) for size in args.hidden.split(",")]
+    if out_dim == 1:
+        out_gain = 1.0
+    else:
+        out_gain = 0.01
+    use_mlp = args.net == "mlp" or (args.net == "auto" and args.env_id != "Tetris-v0")
+    if use_mlp:
         return mlp(int(np.prod(obs_shape)), hidden, out_dim, out_gain)
-    if len(obs_shape) != 3 or obs_shape[0] != 2 or out_dim not in (1, 4 * (obs_shape[2] - 1)):
-        raise UserError(f"--net columns needs Tetris-v0's observation and actions, not {obs_shape} and {out_dim}")
+    tetris_shaped = len(obs_shape) == 3 and obs_shape[0] == 2
+    if not tetris_shaped or out_dim not in (1, 4 * (obs_shape[2] - 1)):
+        raise UserError(f"--net columns needs Tetris-v0's observation and actions, not "
+                        f"{obs_shape} and {out_dim}")
     return ColumnNet(obs_shape, hidden, out_dim, out_gain)
 
 
+def sample_actions(logits):
+    """An action per row of logits, and its log-probability. Inverse-CDF sampling (one uniform
+    draw against the cumulative probabilities) costs a third of torch.multinomial's time."""
+    logprobs = torch.log_softmax(logits, -1)
+    uniform = torch.rand(len(logits), 1, device=logits.device)
+    below = logprobs.exp().cumsum(-1) < uniform
+    n_actions = logits.shape[-1]
+    action = below.sum(-1, keepdim=True).clamp_(max=n_actions - 1)  # round-off near 1
+    logprob = logprobs.gather(1, action).squeeze(1)
+    return action.squeeze(1), logprob
+
+
+def value_of(critic, obs, device):
+    """V(obs) of a batch of observations, as a NumPy array (called under no_grad)."""
+    obs = torch.as_tensor(obs, dtype=torch.float32, device=device)
+    return critic(obs).squeeze(-1).cpu().numpy()
+
+
+# ---- envs ----------------------------------------------------------------------------------------
 def make_envs(env_id, num_envs, max_episode_steps=None):
-    """Tetris-v0: its batched vector env; any other id: a SyncVectorEnv that, like it, autoresets in the same
-    step (the obs after a game over is the next game's, its last in info["final_obs"]). Both pickle whole."""
+    """Tetris-v0: its batched vector env. Any other id: a SyncVectorEnv that, like it, resets a
+    finished env in the same step (the obs after a game over is the next game's, the last one
+    in info["final_obs"]). Both pickle whole, so a checkpoint saves them mid-game."""
     if env_id == "Tetris-v0":
         import tetris
         return tetris.TetrisVectorEnv(num_envs, max_episode_steps)
     if env_id not in gym.registry:
         raise UserError(f"--env-id: no registered Gymnasium env {env_id!r}")
-    make_env = functools.partial(gym.make, env_id, max_episode_steps=max_episode_steps)  # None: the env's own limit
-    envs = gym.vector.SyncVectorEnv([make_env] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    # a partial, not a closure, so that the vector env pickles; None: the env's own limit
+    make_env = functools.partial(gym.make, env_id, max_episode_steps=max_episode_steps)
+    same_step = gym.vector.AutoresetMode.SAME_STEP
+    envs = gym.vector.SyncVectorEnv([make_env] * num_envs, autoreset_mode=same_step)
     if not isinstance(envs.single_action_space, gym.spaces.Discrete):
         envs.close()
-        raise UserError(f"ppo_adg.py needs a Discrete action space, {env_id} has {envs.single_action_space}")
+        raise UserError(f"ppo_adg.py needs a Discrete action space, {env_id} has "
+                        f"{envs.single_action_space}: train it with sac_adg.py")
     return envs
 
 
-# ---- run management: folder, logs, checkpoints, signals, final.json ------------------------------
-EPISODE_COLUMNS = ["global_step", "episode_return", "lines", "length"]
-UPDATE_COLUMNS = ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1", "adv_gamma2",
-                  "adv1_mean", "adv2_mean", "policy_loss", "value_loss1", "value_loss2", "entropy", "approx_kl", "sps"]
-EVAL_COLUMNS = ["global_step", "episode", "episode_return", "lines", "length", "capped", "train_cpu_s"]
+# ---- logs and the loop's state -------------------------------------------------------------------
+LOG_COLUMNS = {
+    "episodes": ["global_step", "episode_return", "lines", "length"],
+    "updates": ["global_step", "update", "gamma1", "gamma2", "sigma", "delta", "adv_gamma1",
+                "adv_gamma2", "adv1_mean", "adv2_mean", "policy_loss", "value_loss1",
+                "value_loss2", "entropy", "approx_kl", "sps"],
+    "evals": ["global_step", "episode", "episode_return", "lines", "length", "capped",
+              "train_cpu_s"],
+}
+EPISODE_COLUMNS = LOG_COLUMNS["episodes"]
+UPDATE_COLUMNS = LOG_COLUMNS["updates"]
+EVAL_COLUMNS = LOG_COLUMNS["evals"]
 EVAL_SEED = 1_000_000  # evaluation game k is seeded seed + EVAL_SEED + k: never a training board
 
 
-@dataclasses.dataclass
+@dataclass
 class LoopState:
-    """Everything the training loop carries from one update to the next; a checkpoint saves it."""
+    """What the training loop carries from one update to the next; a checkpoint saves it."""
     gamma1: float
     gamma2: float
+    adapting: bool  # Eq. 12 still runs: adaptive mode, and gamma1 has not met gamma2
     np_rng: np.random.Generator  # minibatch order
     next_obs: np.ndarray
-    episode: np.ndarray  # (N, 3): return, lines and length of each env's game in progress
+    episode: np.ndarray  # (N, 3): return, lines and length of each env's game so far
     delta_prev: float | None = None  # Eq. 13's delta_{t-1}
     met_update: int | None = None  # the update at which gamma1 met gamma2
     met_step: int | None = None
     update: int = 0
     global_step: int = 0
     wall_time: float = 0.0  # seconds spent training, over all sessions
-    cpu_time: float = 0.0  # CPU seconds of the process spent training (evaluations excluded)
+    cpu_time: float = 0.0  # CPU seconds spent training (evaluations left out)
 
 
-class RunFolder:
-    """The run folder (args.json, episodes/updates/evals.csv, checkpoint.pt, final.json), checked and found: a new
-    run needs a fresh one; a resume loads the checkpoint and its args but RESUME_OVERRIDES (None: the run's own)."""
-
-    def __init__(self, args):
-        check_args(args)
-        gamma = parse_gamma(args.gamma)  # default folder <env>__<adaptive|increasing|fixed<gamma>>__s<seed>
-        mode = gamma if isinstance(gamma, str) else f"fixed{gamma!r}"
-        self.dir = args.run_dir or os.path.join(args.runs_root, f"{args.env_id}__{mode}__s{args.seed}")
-        self.checkpoint, self.logs, self.path = None, {}, os.path.join(self.dir, "checkpoint.pt")
-        if not args.resume and os.path.exists(self.path):  # logs without a checkpoint: a run cut off, start over
-            raise UserError(f"{self.dir} already holds a run: pass --resume, or another --run-dir")
-        if args.resume and not os.path.isfile(self.path):
-            raise UserError(f"--resume: no checkpoint at {self.path}")
-        if args.resume:
-            self.checkpoint = ck = torch.load(self.path, "cpu", weights_only=False)  # our own pickle: trusted only
-            keys = (vars(Args()).keys(), LoopState.__dataclass_fields__.keys())  # older versions differ
-            if not isinstance(ck, dict) or ck.get("agent") != AGENT or (ck["args"].keys(), ck["state"].keys()) != keys:
-                raise UserError(f"--resume: {self.path} is not a checkpoint of this version of {AGENT}.py")
-            args = Args(**{**ck["args"], **{k: getattr(args, k) for k in RESUME_OVERRIDES
-                                            if getattr(args, k) is not None}})
-        self.args = dataclasses.replace(args, run_dir=self.dir)
-
-    def open_logs(self):
-        """Make the folder, args.json and the logs (a resume cuts them to their checkpoint size)."""
-        os.makedirs(self.dir, exist_ok=True)
-        with open(os.path.join(self.dir, "args.json"), "w") as f:
-            json.dump(dataclasses.asdict(self.args), f, indent=2)
-        with contextlib.suppress(FileNotFoundError):  # unfinished until the loop ends
-            os.remove(os.path.join(self.dir, "final.json"))
-        for name, columns in (("episodes", EPISODE_COLUMNS), ("updates", UPDATE_COLUMNS), ("evals", EVAL_COLUMNS)):
-            file = self.logs[name] = open(os.path.join(self.dir, name + ".csv"), "r+" if self.checkpoint else "w",
-                                          newline="", buffering=1)  # line-buffered: each row is on disk at once
-            if self.checkpoint:  # rows written after the checkpoint are cut off
-                file.seek(file.truncate(self.checkpoint["log_sizes"][name]))
-            else:
-                csv.writer(file).writerow(columns)
-        return [csv.writer(file) for file in self.logs.values()]  # episodes, updates, evals
-
-    def save_checkpoint(self, state, envs, **parts):
-        """parts: the nets and the optimizer, each saved by its state_dict(); the envs pickle whole, mid-game."""
-        torch.save({"agent": AGENT, "args": dataclasses.asdict(self.args), "state": vars(state), "envs": envs,
-                    "log_sizes": {name: file.tell() for name, file in self.logs.items()},
-                    "torch_rng": torch.get_rng_state(), **{name: part.state_dict() for name, part in parts.items()}},
-                   self.path + ".tmp")
-        os.replace(self.path + ".tmp", self.path)  # a kill mid-save never leaves a broken checkpoint
-
-    def load_checkpoint(self, **parts):
-        """Resume: each part's state_dict and torch's RNG put back in place; returns the loop state."""
-        for name, part in parts.items():
-            part.load_state_dict(self.checkpoint[name])
-        torch.set_rng_state(self.checkpoint["torch_rng"])
-        return LoopState(**self.checkpoint["state"])
-
-    @contextlib.contextmanager
-    def stop_signals(self):
-        """Ctrl-C or SIGTERM: stop after the current update (yields the signals received), a second one at once."""
-        received = []
-        def on_signal(signum, frame):
-            if received:
-                raise SystemExit(128 + signum)
-            received.append(signum)
-        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield received
-        finally:
-            for s, handler in old.items():
-                signal.signal(s, handler)
-
-    def finish(self, state, stopped_by):
-        """Close the logs. Stopped: exit 128 + signal (130 Ctrl-C, 143 SIGTERM); finished: write final.json."""
-        for file in self.logs.values():
-            file.close()
-        if stopped_by:
-            print(f"interrupted: checkpoint at step {state.global_step} in {self.dir}; continue with --resume",
-                  file=sys.stderr)
-            raise SystemExit(128 + stopped_by[0])
-        final = dict(total_steps=state.global_step, updates=state.update, gamma1=state.gamma1, gamma2=state.gamma2,
-                     met_update=state.met_update, met_step=state.met_step, wall_time_s=round(state.wall_time, 2))
-        with open(os.path.join(self.dir, "final.json"), "w") as f:
-            json.dump(final, f, indent=2)
-        return final
+def initial_discounts(mode, args):
+    """A1 line 1: gamma1 = 0.5, gamma2 = 0.99 to adapt; Eq. 23 starts from 0.5; a fixed gamma
+    is both (gamma2 is then only logged)."""
+    if mode == "adaptive":
+        return args.gamma1_init, args.gamma2_init
+    if mode == "increasing":
+        return args.gamma1_init, args.gamma1_init
+    return mode, mode
 
 
-# ---- training: Algorithm A1 ---------------------------------------------------------------------
-def ppo_update(actor, critics, optimizer, rollout, np_rng, args):
-    """A1 line 15: update_epochs passes of minibatch PPO on a rollout (obs, actions, log-probs, A(gamma1), [critic
-    targets]), minimising Eq. 16's clipped loss - entropy bonus + critic squared errors; returns the losses' means."""
-    b_obs, b_act, b_logp, b_adv, b_targets = rollout
-    batch_size, mb_size, losses = len(b_act), len(b_act) // args.num_minibatches, []
-    for _epoch in range(args.update_epochs):
-        perm = torch.as_tensor(np_rng.permutation(batch_size), device=b_act.device)
-        for idx in perm.split(mb_size):
-            obs = b_obs[idx]
-            logp_all = torch.log_softmax(actor(obs), -1)
-            logratio = logp_all.gather(1, b_act[idx, None]).squeeze(1) - b_logp[idx]
-            ratio = logratio.exp()
-            entropy = -(logp_all.exp() * logp_all).sum(-1).mean()
-            adv = (b_adv[idx] - b_adv[idx].mean()) / (b_adv[idx].std() + 1e-8)  # normalised per minibatch
-            policy_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)).mean()
-            value_losses = [0.5 * ((c(obs).squeeze(-1) - g[idx]) ** 2).mean() for c, g in zip(critics, b_targets)]
-            loss = policy_loss - args.ent_coef * entropy + args.vf_coef * sum(value_losses)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            for net in [actor] + critics:
-                nn.utils.clip_grad_norm_(net.parameters(), args.max_grad_norm)
-            optimizer.step()
-            approx_kl = ((ratio - 1) - logratio).mean()  # Schulman's k3 estimator
-            losses.append([t.item() for t in (policy_loss, *value_losses, entropy, approx_kl)])
-    means = np.mean(losses, axis=0).tolist()  # updates.csv's policy_loss, value_loss1, value_loss2, entropy, approx_kl
-    return means if len(critics) == 2 else means[:2] + [""] + means[2:]  # "": no critic 2 (any more)
-
-
-def add_step(episode, reward, done, info):
-    """Add a vector step to `episode`, each env's (return, lines, length) so far (lines: Tetris's info["lines"], from
-    final_info on a game's last step, where autoreset zeroes it); returns [(env, row)] of the ended games, zeroed."""
-    lines, final = info.get("lines", np.zeros(len(done), np.int64)), info.get("final_info", {})
-    lines = np.where(done, final["lines"], lines) if "lines" in final else lines
+def finished_games(episode, reward, done, info):
+    """Add one vector step to `episode` (each env's return, lines and length so far); return
+    [(env index, (return, lines, length))] of the games that ended, and zero their rows.
+    Tetris reports a game's last lines in info["final_info"] (the reset zeroes info["lines"])."""
+    lines = info.get("lines", np.zeros(len(done), np.int64))
+    final_info = info.get("final_info", {})
+    if "lines" in final_info:
+        lines = np.where(done, final_info["lines"], lines)
     episode += np.stack([reward, lines, np.ones(len(done))], axis=1)
-    ended = [(i, (float(episode[i, 0]), int(episode[i, 1]), int(episode[i, 2]))) for i in np.flatnonzero(done)]
+    ended = []
+    for i in np.flatnonzero(done):
+        game = (float(episode[i, 0]), int(episode[i, 1]), int(episode[i, 2]))
+        ended.append((i, game))
     episode[done] = 0.0
     return ended
 
 
 @torch.no_grad()
 def evaluate(actor, args):
-    """(return, lines, length, capped) of eval_episodes greedy games, one per env, on boards seeded apart from training,
-    cut at eval_max_steps (or --max-episode-steps or the env's limit, if shorter); uses none of training's RNGs."""
-    limits = [args.eval_max_steps, args.max_episode_steps, gym.spec(args.env_id).max_episode_steps]
-    with contextlib.closing(make_envs(args.env_id, args.eval_episodes, min(x for x in limits if x))) as envs:
-        obs, episode, games = envs.reset(seed=args.seed + EVAL_SEED)[0], np.zeros((args.eval_episodes, 3)), {}
-        while len(games) < args.eval_episodes:
-            action = actor(torch.as_tensor(obs, dtype=torch.float32, device=args.device)).argmax(-1).cpu().numpy()
-            obs, reward, terminated, truncated, info = envs.step(action)
-            for i, game in add_step(episode, reward, terminated | truncated, info):
-                games.setdefault(i, (*game, bool(truncated[i] and not terminated[i])))  # only its first game counts
+    """(return, lines, length, capped) of --eval-episodes greedy games (the most probable action),
+    one per env, on boards seeded apart from training, each cut at --eval-max-steps (or a
+    shorter time limit). Draws none of training's random numbers."""
+    limit = args.eval_max_steps
+    for other_limit in (args.max_episode_steps, gym.spec(args.env_id).max_episode_steps):
+        if other_limit:
+            limit = min(limit, other_limit)
+    envs = make_envs(args.env_id, args.eval_episodes, limit)
+    obs = envs.reset(seed=args.seed + EVAL_SEED)[0]
+    episode = np.zeros((args.eval_episodes, 3))
+    games = {}
+    while len(games) < args.eval_episodes:
+        logits = actor(torch.as_tensor(obs, dtype=torch.float32, device=args.device))
+        action = logits.argmax(-1).cpu().numpy()
+        obs, reward, terminated, truncated, info = envs.step(action)
+        for i, game in finished_games(episode, reward, terminated | truncated, info):
+            if i not in games:  # each env's first game only
+                capped = bool(truncated[i] and not terminated[i])
+                games[i] = (*game, capped)
+    envs.close()
     return [games[i] for i in range(args.eval_episodes)]
 
 
+# ---- A1 line 15: the PPO step -------------------------------------------------------------------
+@dataclass
+class Batch:
+    """A rollout flattened to T * N rows, on the device."""
+    obs: torch.Tensor
+    actions: torch.Tensor
+    logprobs: torch.Tensor  # log pi_phi_old(a_t | s_t)
+    adv1: torch.Tensor  # A_t(gamma1), Eq. 18
+    targets: list  # each training critic's regression target (Eq. 17)
+
+
+def flatten(array, device, dtype=torch.float32):
+    """(T, N, ...) -> (T * N, ...), as a tensor on the device."""
+    rows = array.shape[0] * array.shape[1]
+    return torch.as_tensor(array.reshape((rows,) + array.shape[2:]), dtype=dtype, device=device)
+
+
+def ppo_update(actor, critics, optimizer, batch, np_rng, args):
+    """A1 line 15: --update-epochs passes over the batch in minibatches, each one gradient step
+    on Eq. 16's clipped objective (as a loss) and the critics' squared errors (Eq. 17).
+    Returns updates.csv's policy_loss, value_loss1, value_loss2 ('' while critic 2 does not
+    train), entropy and approx_kl, each a mean over the minibatches."""
+    batch_size = len(batch.actions)
+    minibatch_size = batch_size // args.num_minibatches
+    losses = []
+    for _epoch in range(args.update_epochs):
+        order = torch.as_tensor(np_rng.permutation(batch_size), device=batch.actions.device)
+        for indices in order.split(minibatch_size):
+            obs = batch.obs[indices]
+            logprobs_all = torch.log_softmax(actor(obs), -1)
+            logprob = logprobs_all.gather(1, batch.actions[indices, None]).squeeze(1)
+            log_ratio = logprob - batch.logprobs[indices]
+            ratio = log_ratio.exp()  # rho_t(phi) of Eq. 16
+            entropy = -(logprobs_all.exp() * logprobs_all).sum(-1).mean()
+            adv = batch.adv1[indices]
+            # departs from Eq. 16: A(gamma1) is normalised per minibatch, as CleanRL's PPO does
+            # (Eq. 12 compares the raw means)
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            clipped_ratio = ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)
+            policy_loss = torch.max(-adv * ratio, -adv * clipped_ratio).mean()  # Eq. 16
+            value_losses = []
+            for critic, target in zip(critics, batch.targets):
+                value = critic(obs).squeeze(-1)
+                value_losses.append(0.5 * ((value - target[indices]) ** 2).mean())  # Eq. 17
+            # departs from Eq. 16: an entropy bonus joins the objective (CleanRL's PPO); the
+            # nets are separate, so the critics' weight vf_coef only scales their gradients
+            loss = policy_loss - args.ent_coef * entropy + args.vf_coef * sum(value_losses)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            for net in [actor] + critics:
+                # departs from Eq. 16 and 17: each net's gradient norm is clipped (CleanRL's PPO)
+                nn.utils.clip_grad_norm_(net.parameters(), args.max_grad_norm)
+            optimizer.step()
+            approx_kl = ((ratio - 1) - log_ratio).mean()  # Schulman's k3 estimator, logged only
+            row = [policy_loss.item()]
+            for value_loss in value_losses:
+                row.append(value_loss.item())
+            row.append(entropy.item())
+            row.append(approx_kl.item())
+            losses.append(row)
+    means = np.mean(losses, axis=0).tolist()
+    if len(critics) == 1:
+        means.insert(2, "")  # no value_loss2: critic 2 does not train
+    return means
+
+
+# ---- training: Algorithm A1 ---------------------------------------------------------------------
+def open_run(args):
+    """This agent's RunFolder (run_folder.py): a new run, or the resumed one."""
+    return RunFolder(args, AGENT, LoopState, check_args, LOG_COLUMNS)
+
+
 def train(args):
-    """Algorithm A1 (adaptive), or PPO with a fixed or Eq. 23 discount; returns final.json's summary."""
-    run = RunFolder(args)
-    args, mode = run.args, parse_gamma(run.args.gamma)
+    """Algorithm A1 (adaptive), or PPO with a fixed or Eq. 23 discount; returns final.json."""
+    run = open_run(args)
+    args = run.args
+    mode = parse_gamma(args.gamma)
     os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # deterministic cuBLAS, on a GPU
     torch.set_num_threads(args.torch_threads)
     torch.use_deterministic_algorithms(True)
     torch.manual_seed(args.seed)
-    T, N = args.num_steps, args.num_envs
-    num_updates = math.ceil(args.total_steps / (T * N))
-    envs = run.checkpoint["envs"] if run.checkpoint else make_envs(args.env_id, N, args.max_episode_steps)
-    obs_shape, n_actions = envs.single_observation_space.shape, envs.single_action_space.n
-    # A1 lines 2 and 1: the networks phi, psi1 (and psi2 while adaptive), then the discounts (in LoopState)
-    nets = {name: make_net(args, obs_shape, n_actions if name == "actor" else 1).to(args.device)
-            for name in ["actor", "critic1", "critic2"][:3 if mode == "adaptive" else 2]}
-    actor, critic1, critic2 = nets["actor"], nets["critic1"], nets.get("critic2")
-    optimizer = torch.optim.Adam([p for n in nets.values() for p in n.parameters()], lr=args.lr, eps=1e-5, fused=True)
-    if run.checkpoint:
-        state = run.load_checkpoint(**nets, optimizer=optimizer)
+    T = args.num_steps
+    N = args.num_envs
+    num_updates = math.ceil(args.total_steps / (T * N))  # rounded up: never less than asked
+    if run.resuming:
+        envs = run.saved_env()
     else:
-        gamma1 = args.gamma1_init if mode in ("adaptive", "increasing") else mode
-        state = LoopState(gamma1=gamma1, gamma2=args.gamma2_init if mode == "adaptive" else gamma1,
-                          np_rng=np.random.default_rng(args.seed), next_obs=envs.reset(seed=args.seed)[0],
-                          episode=np.zeros((N, 3)))
-    episodes_csv, updates_csv, evals_csv = run.open_logs()
-    obs_buf, act_buf = np.zeros((T, N) + obs_shape, envs.single_observation_space.dtype), np.zeros((T, N), np.int64)
-    logp_buf, rew_buf, done_buf = np.zeros((T, N), np.float32), np.zeros((T, N)), np.zeros((T, N), bool)
-    val_buf, boot_buf = np.zeros((2, T, N), np.float32), np.zeros((2, T, N), np.float32)
-    bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step", disable=not args.progress)
-    saved_at = time.time()
-    def value(critic, obs):  # V(obs) of a batch of observations, as a numpy array (called under no_grad)
-        return critic(torch.as_tensor(obs, dtype=torch.float32, device=args.device)).squeeze(-1).cpu().numpy()
-    with run.stop_signals() as stopped_by:
-        while state.update < num_updates and not stopped_by:
-            t0, cpu0 = time.time(), time.process_time()
+        envs = make_envs(args.env_id, N, args.max_episode_steps)
+    obs_shape = envs.single_observation_space.shape
+    n_actions = envs.single_action_space.n
+
+    # A1 line 2: the network parameters phi (actor), psi_1 and psi_2 (critics; psi_2 to adapt)
+    actor = make_net(args, obs_shape, n_actions).to(args.device)
+    critic1 = make_net(args, obs_shape, 1).to(args.device)
+    nets = {"actor": actor, "critic1": critic1}
+    critic2 = None
+    if mode == "adaptive":
+        critic2 = make_net(args, obs_shape, 1).to(args.device)
+        nets["critic2"] = critic2
+    parameters = [p for net in nets.values() for p in net.parameters()]
+    optimizer = torch.optim.Adam(parameters, lr=args.lr, eps=1e-5, fused=True)
+
+    # A1 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99
+    if run.resuming:
+        state = run.load_checkpoint(optimizer=optimizer, **nets)
+    else:
+        gamma1, gamma2 = initial_discounts(mode, args)
+        state = LoopState(gamma1=gamma1, gamma2=gamma2, adapting=mode == "adaptive",
+                          np_rng=np.random.default_rng(args.seed),
+                          next_obs=envs.reset(seed=args.seed)[0], episode=np.zeros((N, 3)))
+    logs = run.open_logs()
+
+    # the rollout of A1 line 4, one row per step t, one column per env
+    obs_buffer = np.zeros((T, N) + obs_shape, envs.single_observation_space.dtype)
+    action_buffer = np.zeros((T, N), np.int64)
+    logprob_buffer = np.zeros((T, N), np.float32)
+    reward_buffer = np.zeros((T, N))
+    done_buffer = np.zeros((T, N), bool)
+    value1_buffer = np.zeros((T, N), np.float32)  # V_psi1(s_t)
+    value2_buffer = np.zeros((T, N), np.float32)  # V_psi2(s_t), while adapting
+    cut1_buffer = np.zeros((T, N), np.float32)  # V_psi1(final obs) where a time limit cut a game
+    cut2_buffer = np.zeros((T, N), np.float32)
+
+    clock = Stopwatch(state.wall_time, state.cpu_time)
+    bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step",
+               disable=not args.progress)
+    last_eval = ""
+    with run.catch_stop_signals():
+        while state.update < num_updates and not run.stop_requested:  # A1 line 3
+            update_start = clock.wall()
             state.update += 1
-            critics = [critic1, critic2] if critic2 and state.met_update is None else [critic1]  # critic 2 until met
-            # ---- A1 line 4: roll out the current policy in the N envs ----
+
+            # ---- A1 line 4: sample M = T * N transitions with the current policy ----
             with torch.no_grad():
                 for t in range(T):
-                    obs_buf[t] = state.next_obs
-                    x = torch.as_tensor(state.next_obs, dtype=torch.float32, device=args.device)  # once for all nets
-                    logp_all = torch.log_softmax(actor(x), -1)
-                    u = torch.rand(N, 1, device=args.device)  # inverse-CDF sampling: a third of multinomial's cost
-                    action = (logp_all.exp().cumsum(-1) < u).sum(-1, keepdim=True).clamp_(max=n_actions - 1)
-                    logp_buf[t] = logp_all.gather(1, action).squeeze(1).cpu().numpy()
-                    val_buf[:len(critics), t] = [value(critic, x) for critic in critics]
-                    act_buf[t] = action = action.squeeze(1).cpu().numpy()
+                    obs_buffer[t] = state.next_obs
+                    obs = torch.as_tensor(state.next_obs, dtype=torch.float32, device=args.device)
+                    action, logprob = sample_actions(actor(obs))
+                    logprob_buffer[t] = logprob.cpu().numpy()
+                    value1_buffer[t] = value_of(critic1, obs, args.device)
+                    if state.adapting:
+                        value2_buffer[t] = value_of(critic2, obs, args.device)
+                    action = action.cpu().numpy()
+                    action_buffer[t] = action
                     state.next_obs, reward, terminated, truncated, info = envs.step(action)
-                    rew_buf[t], done_buf[t], boot_buf[:, t] = reward, terminated | truncated, 0.0
+                    reward_buffer[t] = reward
+                    done_buffer[t] = terminated | truncated
+                    cut1_buffer[t] = 0.0
+                    cut2_buffer[t] = 0.0
                     cut = np.flatnonzero(truncated & ~terminated)
-                    if len(cut):  # a time limit is not a game over: bootstrap from V(final obs)
-                        for i, critic in enumerate(critics):
-                            boot_buf[i, t, cut] = value(critic, np.stack(info["final_obs"][cut]))
+                    if len(cut) > 0:  # a time limit is not a game over: bootstrap at the cut
+                        final_obs = np.stack(info["final_obs"][cut])
+                        cut1_buffer[t, cut] = value_of(critic1, final_obs, args.device)
+                        if state.adapting:
+                            cut2_buffer[t, cut] = value_of(critic2, final_obs, args.device)
                     state.global_step += N
-                    for _env, game in add_step(state.episode, reward, done_buf[t], info):
-                        episodes_csv.writerow([state.global_step, *game])
-                last_values = [value(critic, state.next_obs) for critic in critics]
-            # ---- A1 lines 5-6: G_t(gamma_i) and A_t(gamma_i), each critic at its own discount ----
-            def adv_of(i, gamma, lam=args.gae_lambda):  # Eq. 18 for critic i + 1 (a cut's bootstrap joins its reward)
-                return advantages(rew_buf + gamma * boot_buf[i], val_buf[i], last_values[i], done_buf, gamma, lam)
-            adv_gammas, adv1_mean, adv2_mean = ["", ""], "", ""  # compared while two critics train
-            if len(critics) == 2:  # raw batch means, and the discounts they are measured at
-                adv_gammas = [state.gamma1, state.gamma2]
-                adv1_mean, adv2_mean = float(adv_of(0, state.gamma1).mean()), float(adv_of(1, state.gamma2).mean())
-            # ---- A1 lines 7-13: move the discounts (Eq. 12; Eq. 23 for the increasing baseline) ----
+                    for _env, game in finished_games(state.episode, reward, done_buffer[t], info):
+                        logs["episodes"].writerow([state.global_step, *game])
+                last_value1 = value_of(critic1, state.next_obs, args.device)  # V_psi1(s_T)
+                if state.adapting:
+                    last_value2 = value_of(critic2, state.next_obs, args.device)
+
+            # ---- A1 lines 5-6: G_t(gamma_i) and A_t(gamma_i), each critic at its own gamma_i ----
+            adv_gamma1 = ""  # updates.csv: the discounts the two means are measured at
+            adv_gamma2 = ""
+            adv1_mean = ""
+            adv2_mean = ""
+            if state.adapting:
+                adv1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
+                                  state.gamma1, args.gae_lambda, cut1_buffer)
+                adv2 = advantages(reward_buffer, value2_buffer, last_value2, done_buffer,
+                                  state.gamma2, args.gae_lambda, cut2_buffer)
+                adv_gamma1 = state.gamma1
+                adv_gamma2 = state.gamma2
+                adv1_mean = float(adv1.mean())  # (1/M) sum A_t(gamma1), raw
+                adv2_mean = float(adv2.mean())
+
+            # the increasing baseline instead: Eq. 23 once per update (epoch), from the second on
             if mode == "increasing" and state.update > 1:
-                state.gamma1 = state.gamma2 = increase_discount(state.gamma1, args.gamma2_init)  # once per epoch
-            delta = float(np.mean(adv_of(0, state.gamma1, lam=0.0) ** 2))  # Eq. 13's delta: critic 1's TD error
-            sigma, state.delta_prev = correction(state.delta_prev, delta), delta
-            if len(critics) == 2:
-                state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2, adv1_mean, adv2_mean,
-                                                             sigma, args.c)
-                if state.gamma1 == state.gamma2:
-                    state.met_update, state.met_step = state.update, state.global_step
-                    critics = [critic1]  # met: critic 2 is not trained again
-            # ---- A1 lines 14-15: PPO on A(gamma1), with the gamma1 just set ----
-            adv1 = adv_of(0, state.gamma1)
-            # Eq. 17: each critic regresses on r + gamma_i V_psi_i(s') at its gamma_i as just set (lam = 0:
-            # no bootstrap past a game over, V(final obs) past a time-limit cut); 'mc': on G_t(gamma_i).
-            lam = 0.0 if args.critic_target == "td" else args.gae_lambda
-            def flat(a, dtype=torch.float32):  # (T, N, ...) -> (T * N, ...) on the device
-                return torch.as_tensor(a.reshape((T * N,) + a.shape[2:]), dtype=dtype, device=args.device)
-            targets = [flat(adv_of(i, (state.gamma1, state.gamma2)[i], lam) + val_buf[i]) for i in range(len(critics))]
-            rollout = [flat(obs_buf), flat(act_buf, torch.int64), flat(logp_buf), flat(adv1), targets]
-            losses = ppo_update(actor, critics, optimizer, rollout, state.np_rng, args)
-            # ---- log (gamma1, gamma2: after this update's step), evaluate, checkpoint ----
-            dt = time.time() - t0
-            state.wall_time, state.cpu_time = state.wall_time + dt, state.cpu_time + time.process_time() - cpu0
-            updates_csv.writerow([state.global_step, state.update, state.gamma1, state.gamma2, sigma, delta,
-                                  *adv_gammas, adv1_mean, adv2_mean, *losses, round(T * N / dt, 1)])
-            if args.eval_every and (state.global_step % args.eval_every < T * N or state.update == num_updates):
-                games = evaluate(actor, args)
-                for game, row in enumerate(games):
-                    evals_csv.writerow([state.global_step, game, *row, round(state.cpu_time, 1)])
-                bar.set_postfix_str(f"greedy lines {np.mean([g[1] for g in games]):.2f}", refresh=False)
-            bar.set_description(f"sps {T * N / dt:.0f} gamma1 {state.gamma1:.4f}", refresh=False)
+                state.gamma1 = increase_discount(state.gamma1, args.gamma2_init)
+                state.gamma2 = state.gamma1
+
+            # ---- A1 lines 7-13: gamma1 up or gamma2 down by c / sigma (Eq. 12, 13) ----
+            td_errors = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
+                                   state.gamma1, 0.0, cut1_buffer)
+            # departs from Eq. 13: delta_t is the rollout's mean squared TD error of critic 1,
+            # where the paper writes one transition's (r_t + gamma V(s_t+1) - V(s_t))^2
+            delta = float(np.mean(td_errors ** 2))
+            sigma = correction(state.delta_prev, delta)
+            state.delta_prev = delta
+            if state.adapting:
+                state.gamma1, state.gamma2 = adapt_discounts(state.gamma1, state.gamma2,
+                                                             adv1_mean, adv2_mean, sigma, args.c)
+                if state.gamma1 == state.gamma2:  # met: the rule is over, critic 2 retires
+                    state.adapting = False
+                    state.met_update = state.update
+                    state.met_step = state.global_step
+
+            # ---- A1 lines 14-15: train the policy on A(gamma1), at the gamma1 just set ----
+            adv1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
+                              state.gamma1, args.gae_lambda, cut1_buffer)
+            if args.critic_target == "td":
+                target_lambda = 0.0  # Eq. 17: r + gamma_i V_psi_i(s')
+            else:
+                target_lambda = args.gae_lambda  # the ablation: A1 line 5's G_t(gamma_i)
+            target1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
+                                 state.gamma1, target_lambda, cut1_buffer) + value1_buffer
+            critics = [critic1]
+            targets = [flatten(target1, args.device)]
+            if state.adapting:
+                target2 = advantages(reward_buffer, value2_buffer, last_value2, done_buffer,
+                                     state.gamma2, target_lambda, cut2_buffer) + value2_buffer
+                critics.append(critic2)
+                targets.append(flatten(target2, args.device))
+            batch = Batch(obs=flatten(obs_buffer, args.device),
+                          actions=flatten(action_buffer, args.device, torch.int64),
+                          logprobs=flatten(logprob_buffer, args.device),
+                          adv1=flatten(adv1, args.device), targets=targets)
+            losses = ppo_update(actor, critics, optimizer, batch, state.np_rng, args)
+
+            # ---- log (gamma1, gamma2 after this update's step), evaluate, checkpoint ----
+            steps_per_second = T * N / (clock.wall() - update_start)
+            logs["updates"].writerow([state.global_step, state.update, state.gamma1,
+                                      state.gamma2, sigma, delta, adv_gamma1, adv_gamma2,
+                                      adv1_mean, adv2_mean, *losses, round(steps_per_second, 1)])
+            finished = state.update == num_updates
+            if evaluation_due(state.global_step - T * N, state.global_step, args.eval_every,
+                              finished):
+                with clock.paused():
+                    games = evaluate(actor, args)
+                train_cpu_s = round(clock.cpu(), 1)
+                for number, game in enumerate(games):
+                    logs["evals"].writerow([state.global_step, number, *game, train_cpu_s])
+                mean_lines = np.mean([game[1] for game in games])
+                last_eval = f"{mean_lines:.2f} greedy lines per game"
+                bar.set_postfix_str(f"greedy lines {mean_lines:.2f}", refresh=False)
+            bar.set_description(f"sps {steps_per_second:.0f} gamma1 {state.gamma1:.4f}",
+                                refresh=False)
             bar.update(T * N)
-            if stopped_by or state.update == num_updates or time.time() > saved_at + 60 * args.checkpoint_minutes:
-                run.save_checkpoint(state, envs, **nets, optimizer=optimizer)
-                saved_at = time.time()
+            if run.checkpoint_due(finished):
+                state.wall_time = clock.wall()
+                state.cpu_time = clock.cpu()
+                run.save_checkpoint(state, envs, optimizer=optimizer, **nets)
     bar.close()
     envs.close()
-    return run.finish(state, stopped_by)
+    return run.finish(state, last_eval)
 
 
 def main(argv=None):
-    try:
-        return train(parse_args(argv))
-    except UserError as e:
-        print(f"{AGENT}.py: error: {e}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:  # Ctrl-C before the loop (in it, a second one stops at once: stop_signals)
-        sys.exit(130)
+    return run_folder.run_main(train, parse_args, AGENT, argv)
 
 
 if __name__ == "__main__":

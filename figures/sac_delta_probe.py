@@ -23,15 +23,16 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ANCHOR = '                    adv_gammas = [state.gamma1, state.gamma2 if k == 2 else ""]  # before this step\n'
+ANCHOR = '                    adv_gammas = [state.gamma1, ""]  # the discounts the means are measured at\n'
 PROBE = ANCHOR + '''\
                     with torch.no_grad():
-                        q_delta = (soft_q_target(b_rew, b_term, v_next[0], gammas[0]) - q[0]).pow(2).mean().item()
+                        q_target_1 = soft_q_target(b_reward, b_terminated, v_next[0], gammas[0])
+                        q_delta = (q_target_1 - q[0]).pow(2).mean().item()
                         v_single = (td_target - v[0]).pow(2).mean().item()
                     PROBE.write(f"{step},{delta},{v_single},{q_delta}\\n")
                     PROBE.flush()
 '''
-OPEN = "    run = RunFolder(args)\n"
+OPEN = "    run = open_run(args)\n"
 OPEN_PROBE = OPEN + '''\
     global PROBE
     PROBE = open(os.path.join(os.environ["PROBE_DIR"], "deltas.csv"), "w")

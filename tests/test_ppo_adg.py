@@ -301,8 +301,8 @@ def test_parse_args_only_parses_and_check_args_checks():
     with pytest.raises(ppo_adg.UserError, match="--lr"):
         ppo_adg.check_args(args)
     ppo_adg.check_args(ppo_adg.Args())  # the defaults pass
-    ppo_adg.check_args(ppo_adg.parse_args(["--resume"]))  # total_steps None: the run's own
-    assert ppo_adg.parse_args(["--resume"]).total_steps is None
+    resumed = ppo_adg.parse_args(["--resume", "--no-progress"])  # flags not given: the run's own
+    assert resumed.total_steps is None and resumed.lr is None and resumed.progress is False
     assert ppo_adg.parse_args(["--resume", "--total-steps", "5000"]).total_steps == 5000
     assert ppo_adg.parse_args(["--resume", "--total-steps=5000"]).total_steps == 5000
 
@@ -347,6 +347,8 @@ def test_bad_gamma_is_one_line(bad, capsys, tmp_path):
     (["--eval-every", "-1"], ["--eval-every"]),
     (["--eval-episodes", "0"], ["--eval-episodes", "0"]),
     (["--eval-max-steps", "-3"], ["--eval-max-steps", "-3"]),
+    (["--seed", "-1"], ["--seed", "-1"]),
+    (["--run-dir", "/dev/null/x"], ["--run-dir /dev/null/x", "not a folder"]),
 ])
 def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
     run = tmp_path / "run"
@@ -394,12 +396,12 @@ def test_checkpoint_of_an_older_version_is_refused(capsys, tmp_path):
 
 
 def test_default_run_folder_name(tmp_path):
-    run = ppo_adg.RunFolder(ppo_adg.parse_args(["--gamma", "0.90", "--env-id", "CartPole-v1",
+    run = ppo_adg.open_run(ppo_adg.parse_args(["--gamma", "0.90", "--env-id", "CartPole-v1",
                                                 "--runs-root", str(tmp_path), "--seed", "7"]))
     assert Path(run.dir) == tmp_path / "CartPole-v1__fixed0.9__s7" and run.args.run_dir == run.dir
     assert not Path(run.dir).exists()  # made by open_logs, when the run starts
     for gamma in ("adaptive", "increasing"):
-        run = ppo_adg.RunFolder(ppo_adg.parse_args(["--gamma", gamma, "--runs-root", str(tmp_path)]))
+        run = ppo_adg.open_run(ppo_adg.parse_args(["--gamma", gamma, "--runs-root", str(tmp_path)]))
         assert Path(run.dir) == tmp_path / f"Tetris-v0__{gamma}__s1"
 
 
@@ -410,11 +412,27 @@ def test_budget_rounds_up_to_whole_updates(tmp_path, capsys):
     assert final["total_steps"] == 1024 and final["updates"] == 2 and set(final) == FINAL_KEYS
     assert json.loads((run / "final.json").read_text()) == final
     assert [int(r["global_step"]) for r in read_csv(run / "updates.csv")] == [512, 1024]
-    # --resume without --total-steps keeps the run's own budget: nothing more to do
-    assert ppo_adg.RunFolder(ppo_adg.parse_args(["--resume", "--run-dir", str(run)])).args.total_steps == 1000
-    again = ppo_adg.main(["--resume", "--run-dir", str(run), "--no-progress"])
-    assert again["total_steps"] == 1024 and len(read_csv(run / "updates.csv")) == 2
-    assert json.loads((run / "args.json").read_text())["total_steps"] == 1000
+    # the run is finished: a resume at or below the steps it ran is refused, the folder left alone
+    before = snapshot(run)
+    for budget in ([], ["--total-steps", "1024"], ["--total-steps", "600"]):
+        assert_one_line_error(capsys, ["--resume", "--run-dir", str(run), *budget], "already run 1,024 steps",
+                              "--total-steps above 1024")
+    assert snapshot(run) == before
+
+
+def test_resume_refuses_a_flag_that_would_change_the_run(tmp_path, capsys):
+    """--resume --lr 0.5 used to exit 0 with the flag ignored: it is refused, in one line naming the
+    flags a resume may change, and the folder is left alone; the run's own values are accepted."""
+    run = tmp_path / "run"
+    tiny_ppo(run)
+    before = snapshot(run)
+    line = assert_one_line_error(capsys, ["--resume", "--run-dir", str(run), "--lr", "0.5", "--total-steps", "1024"],
+                                 "--lr 0.5", "--lr 0.001")
+    assert "--total-steps" in line and "--torch-threads" in line
+    assert snapshot(run) == before
+    final = ppo_adg.main(["--resume", "--run-dir", str(run), "--lr", "0.001", "--env-id", "CartPole-v1",
+                          "--total-steps", "1024", "--no-progress"])
+    assert final["updates"] == 2
 
 
 def test_max_episode_steps_is_honoured(tmp_path):
@@ -463,7 +481,7 @@ def test_smoke_fixed(cartpole_runs):
     assert json.loads((run / "args.json").read_text())["gamma"] == "0.9"
     ckpt = torch.load(run / "checkpoint.pt", weights_only=False)
     assert ckpt["agent"] == "ppo_adg" and {"actor", "critic1", "optimizer", "state", "args", "log_sizes",
-                                           "torch_rng", "envs"} <= set(ckpt)
+                                           "torch_rng", "env"} <= set(ckpt)
     assert "critic2" not in ckpt  # a fixed discount has one critic
     shapes = [tuple(v.shape) for k, v in ckpt["actor"].items() if k.endswith("weight")]
     assert shapes == [(32, 4), (32, 32), (2, 32)]  # --hidden 32,32 on CartPole
@@ -598,7 +616,7 @@ def interrupt_and_resume(root, script, base_args, budget, make_run_folder, garba
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory):
     def run_folder(argv):
-        return ppo_adg.RunFolder(ppo_adg.parse_args(argv))
+        return ppo_adg.open_run(ppo_adg.parse_args(argv))
 
     return interrupt_and_resume(tmp_path_factory.mktemp("signals"), "ppo_adg.py",
                                 [*CARTPOLE, "--gamma", "adaptive", "--total-steps", str(REF)], REF, run_folder,
@@ -611,6 +629,7 @@ def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrup
     assert info["returncode"] == code, info["stderr"]
     lines = info["stderr"].strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("interrupted:") and "--resume" in lines[0], info["stderr"]
+    assert lines[0].endswith(f"continue with: python ppo_adg.py --resume --run-dir {info['dir']}"), lines[0]
     assert info["checkpoint"] and not info["final"]
     ckpt = info["ckpt"]
     state = ckpt["state"]

@@ -303,6 +303,12 @@ def test_bad_gamma_from_the_shell():
     (["--eval-episodes", "0"], ["--eval-episodes", "0"]),
     (["--eval-max-steps", "-3"], ["--eval-max-steps", "-3"]),
     (["--device", "tpu"], ["--device", "tpu"]),
+    (["--seed", "-1"], ["--seed", "-1"]),
+    (["--learning-starts", "100000", "--total-steps", "100"], ["--learning-starts 100000", "--total-steps 100"]),
+    (["--batch-size", "512", "--buffer-size", "256", "--learning-starts", "100"], ["--batch-size", "--buffer-size"]),
+    (["--buffer-size", "1000", "--learning-starts", "2000"], ["--buffer-size 1000", "--learning-starts 2000"]),
+    (["--env-id", "Tetris-v0"], ["Box", "Tetris-v0", "ppo_adg.py"]),
+    (["--run-dir", "/dev/null/x"], ["--run-dir /dev/null/x", "not a folder"]),
 ])
 def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
     run_dir = tmp_path / "r"
@@ -529,7 +535,7 @@ def test_resume_equals_uninterrupted(sac_runs):
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory):
     def run_folder(argv):
-        return sac_adg.RunFolder(sac_adg.parse_args(argv))
+        return sac_adg.open_run(sac_adg.parse_args(argv))
 
     return interrupt_and_resume(tmp_path_factory.mktemp("signals"), "sac_adg.py",
                                 [*ADAPTIVE, "--total-steps", str(BUDGET)], BUDGET, run_folder,
@@ -545,6 +551,7 @@ def test_signal_checkpoints_then_resume_equals_uninterrupted(sig, code, interrup
     assert info["returncode"] == code, info["stderr"]
     lines = info["stderr"].strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("interrupted:") and "--resume" in lines[0], info["stderr"]
+    assert lines[0].endswith(f"continue with: python sac_adg.py --resume --run-dir {info['dir']}"), lines[0]
     assert info["checkpoint"] and not info["final"]
     ckpt = info["ckpt"]
     state = ckpt["state"]
@@ -650,18 +657,34 @@ def test_ctrl_c_in_an_evaluation_then_resume_keeps_evals_exact(tmp_path, monkeyp
     assert without_sps(part / "evals.csv") == without_sps(tmp_path / "full" / "evals.csv")
 
 
-def test_resume_without_total_steps_keeps_the_runs_budget(tmp_path):
-    """A finished 150-step run resumed with no --total-steps: nothing more is run (not the default
-    60,000), final.json and args.json keep 150."""
+def test_resume_refuses_a_flag_that_would_change_the_run(tmp_path, capsys):
+    """--resume --q-lr 0.5 used to exit 0 with the flag ignored: it is refused, in one line naming the
+    flags a resume may change; the run's own values (as grid.py passes them) are accepted."""
     run_dir = tmp_path / "run"
-    first = tiny_sac(run_dir)
+    tiny_sac(run_dir)
     logs = snapshot(run_dir)
-    assert sac_adg.RunFolder(sac_adg.parse_args(["--resume", "--run-dir", str(run_dir)])).args.total_steps == 150
-    final = sac_adg.main(["--resume", "--run-dir", str(run_dir), "--no-progress"])
-    assert final == first and final["total_steps"] == 150
-    assert json.loads((run_dir / "args.json").read_text())["total_steps"] == 150
-    assert all(snapshot(run_dir)[name] == logs[name] for name in ("episodes.csv", "updates.csv", "final.json"))
+    line = assert_one_line_error(capsys, ["--resume", "--run-dir", str(run_dir), "--q-lr", "0.5", "--total-steps",
+                                          "200"], "--q-lr 0.5", main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert "--total-steps" in line and "--device" in line
+    assert snapshot(run_dir) == logs
+    final = sac_adg.main(["--resume", "--run-dir", str(run_dir), "--q-lr", "0.001", "--hidden", "16",
+                          "--total-steps", "200", "--no-progress"])
+    assert final["total_steps"] == 200
 
+
+def test_resume_of_a_finished_run_needs_a_larger_budget(tmp_path, capsys):
+    """A finished 150-step run resumed with no --total-steps, or one at or below 150: refused in one
+    line (not the default 60,000, not a silent no-op that rewrites args.json); the folder is left
+    alone. A larger budget extends it."""
+    run_dir = tmp_path / "run"
+    tiny_sac(run_dir)
+    logs = snapshot(run_dir)
+    for budget in ([], ["--total-steps", "150"], ["--total-steps", "100"]):
+        assert_one_line_error(capsys, ["--resume", "--run-dir", str(run_dir), *budget], "already run 150 steps",
+                              main=sac_adg.main, prefix="sac_adg.py: error: ")
+    assert snapshot(run_dir) == logs
+    assert sac_adg.open_run(sac_adg.parse_args(["--resume", "--run-dir", str(run_dir), "--total-steps",
+                                                "200"])).args.total_steps == 200
 
 def test_signal_handlers_are_restored(tmp_path):
     def mine(signum, frame):
