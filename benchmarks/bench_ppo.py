@@ -3,7 +3,8 @@ against Stable-Baselines3 PPO, in one run, on CartPole-v1 and Tetris-v0 (today's
 and the MLP default it replaced).
 
     pip install -e .[bench]        # stable-baselines3 (and the other peers)
-    python benchmarks/bench_ppo.py [--rows CartPole-v1,Tetris-v0,Tetris-v0-mlp] [--steps 32768] [--repeats 1]
+    python benchmarks/bench_ppo.py [--rows CartPole-v1,Tetris-v0,Tetris-v0-mlp] [--steps 32768] \\
+        [--repeats 1]
 
 Both learners get the same networks (separate actor and critic: MLPs with tanh for CartPole and the
 old Tetris default; on Tetris ppo_adg.py's ColumnNet itself, put into SB3's policy through a custom
@@ -31,11 +32,14 @@ import ppo_adg  # noqa: E402
 # row: (env, the rollout/network settings): CartPole as CleanRL's, Tetris as ppo_adg.py's defaults
 # and as its defaults before the learner search (MLP 128-128, 16 envs, 4 minibatches)
 SETTINGS = {
-    "CartPole-v1": ("CartPole-v1", dict(num_envs=4, num_steps=128, num_minibatches=4, net="mlp", hidden="64,64")),
-    "Tetris-v0": ("Tetris-v0", dict(num_envs=ppo_adg.Args.num_envs, num_steps=ppo_adg.Args.num_steps,
+    "CartPole-v1": ("CartPole-v1", dict(num_envs=4, num_steps=128, num_minibatches=4, net="mlp",
+                                        hidden="64,64")),
+    "Tetris-v0": ("Tetris-v0", dict(num_envs=ppo_adg.Args.num_envs,
+                                    num_steps=ppo_adg.Args.num_steps,
                                     num_minibatches=ppo_adg.Args.num_minibatches, net="columns",
                                     hidden=ppo_adg.Args.hidden)),
-    "Tetris-v0-mlp": ("Tetris-v0", dict(num_envs=16, num_steps=128, num_minibatches=4, net="mlp", hidden="128,128")),
+    "Tetris-v0-mlp": ("Tetris-v0", dict(num_envs=16, num_steps=128, num_minibatches=4, net="mlp",
+                                        hidden="128,128")),
 }
 
 
@@ -112,7 +116,8 @@ def column_policy(obs_shape, channels, n_actions):
         def forward(self, features):
             return self.forward_actor(features), self.forward_critic(features)
 
-        def forward_actor(self, features):  # SB3 flattens the observation: back to (B, 2, rows, cols)
+        # SB3 flattens the observation: back to (B, 2, rows, cols)
+        def forward_actor(self, features):
             return self.actor(features.view(-1, *obs_shape))
 
         def forward_critic(self, features):
@@ -125,7 +130,8 @@ def column_policy(obs_shape, channels, n_actions):
         def _build(self, lr_schedule):
             super()._build(lr_schedule)
             self.action_net, self.value_net = torch.nn.Identity(), torch.nn.Identity()
-            self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+            self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1),
+                                                  **self.optimizer_kwargs)
 
     return ColumnPolicy
 
@@ -146,9 +152,11 @@ def run_sb3(row, steps, batched=False):
         policy = column_policy(venv.observation_space.shape, hidden, venv.action_space.n)
         policy_kwargs = dict(ortho_init=False)
     else:
-        policy, policy_kwargs = "MlpPolicy", dict(net_arch=dict(pi=hidden, vf=hidden), activation_fn=torch.nn.Tanh)
+        policy = "MlpPolicy"
+        policy_kwargs = dict(net_arch=dict(pi=hidden, vf=hidden), activation_fn=torch.nn.Tanh)
     model = PPO(policy, venv, learning_rate=a.lr, n_steps=s["num_steps"],
-                batch_size=s["num_envs"] * s["num_steps"] // s["num_minibatches"], n_epochs=a.update_epochs,
+                batch_size=s["num_envs"] * s["num_steps"] // s["num_minibatches"],
+                n_epochs=a.update_epochs,
                 gamma=0.99, gae_lambda=a.gae_lambda, clip_range=a.clip_coef, ent_coef=a.ent_coef,
                 vf_coef=a.vf_coef, max_grad_norm=a.max_grad_norm, device="cpu", seed=1, verbose=0,
                 policy_kwargs=policy_kwargs)
@@ -161,7 +169,8 @@ def run_sb3(row, steps, batched=False):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rows", default="CartPole-v1,Tetris-v0,Tetris-v0-mlp", help=f"of {', '.join(SETTINGS)}")
+    parser.add_argument("--rows", default="CartPole-v1,Tetris-v0,Tetris-v0-mlp",
+                        help=f"of {', '.join(SETTINGS)}")
     parser.add_argument("--steps", type=int, default=32768, help="env steps per measurement")
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
@@ -170,8 +179,9 @@ def main():
     except ImportError:
         sys.exit("stable-baselines3 is missing: pip install -e .[bench]")
     torch.set_num_threads(1)
-    print(f"torch {torch.__version__}, stable-baselines3 {stable_baselines3.__version__}, 1 torch thread, "
-          f"{args.steps} steps per measurement, best of {args.repeats}\n", flush=True)
+    print(f"torch {torch.__version__}, stable-baselines3 {stable_baselines3.__version__}, "
+          f"1 torch thread, {args.steps} steps per measurement, best of {args.repeats}\n",
+          flush=True)
     rows = []
     for row in args.rows.split(","):
         env_id, s = SETTINGS[row]
@@ -188,8 +198,8 @@ def main():
                 best[name] = max(best.get(name, 0.0), sps)
                 print(f"  {row:14s} {name:22s} {sps:8.0f} SPS", flush=True)
         rows.append((row, s, best))
-    print("\n| row | envs x steps, net | SB3 PPO SPS | ppo_adg fixed SPS | fixed / SB3 | adaptive two critics SPS "
-          "| time vs fixed | adaptive met SPS | time vs fixed |")
+    print("\n| row | envs x steps, net | SB3 PPO SPS | ppo_adg fixed SPS | fixed / SB3 "
+          "| adaptive two critics SPS | time vs fixed | adaptive met SPS | time vs fixed |")
     print("|---|---|---|---|---|---|---|---|---|")
     for row, s, b in rows:
         sb3_text = f"{b['sb3']:.0f}"
@@ -197,7 +207,8 @@ def main():
         if "sb3_batched" in b:
             sb3_text += f" (batched env: {b['sb3_batched']:.0f})"
             ratio += f" ({b['fixed'] / b['sb3_batched']:.2f}x)"
-        print(f"| {row} | {s['num_envs']} x {s['num_steps']}, {s['net']} {s['hidden']} | {sb3_text} | {b['fixed']:.0f} | {ratio} "
+        print(f"| {row} | {s['num_envs']} x {s['num_steps']}, {s['net']} {s['hidden']} "
+              f"| {sb3_text} | {b['fixed']:.0f} | {ratio} "
               f"| {b['adaptive_two_critics']:.0f} | {b['fixed'] / b['adaptive_two_critics']:.2f}x "
               f"| {b['adaptive_met']:.0f} | {b['fixed'] / b['adaptive_met']:.2f}x |")
 

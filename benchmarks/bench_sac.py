@@ -11,8 +11,8 @@ steps/s is taken between the env step `--warmup` steps after learning starts and
 process start-up, imports, network construction and the final checkpoint are all left out.
 Runs are interleaved, each repeat in a rotated order (A B C, B C A, C A B, ...), and a ratio is
 the median over repeats of the agent's steps/s over SB3's in the same repeat: a neighbour's load
-on the shared cores, which drifts over minutes, then hits both sides of each ratio alike. Needs the `bench` extra
-(stable-baselines3); it is imported only here, never by the agent.
+on the shared cores, which drifts over minutes, then hits both sides of each ratio alike. Needs
+the `bench` extra (stable-baselines3); it is imported only here, never by the agent.
 """
 import argparse
 import os
@@ -58,8 +58,8 @@ def steps_per_second(learning_starts, warmup):
 
 
 class SeparateAdams:
-    """CleanRL's layout, for the comparison only: one plain (unfused) Adam per learning rate (policy;
-    Q and V) instead of sac_adg.py's single fused Adam over both groups."""
+    """CleanRL's layout, for the comparison only: one plain (unfused) Adam per learning rate
+    (policy; Q and V) instead of sac_adg.py's single fused Adam over both groups."""
 
     def __init__(self, groups, fused=False):
         self.optimizers = [ADAM([{"params": list(g["params"]), "lr": g["lr"]}]) for g in groups]
@@ -82,9 +82,11 @@ ADAM = torch.optim.Adam
 def run_sac_adg(gamma, args, run_dir, separate_adams=False):
     STAMPS.clear()
     argv = ["--gamma", gamma, "--seed", "0", "--env-id", "Timed-v0", "--total-steps",
-            str(args.learning_starts + args.warmup + args.steps), "--learning-starts", str(args.learning_starts),
+            str(args.learning_starts + args.warmup + args.steps),
+            "--learning-starts", str(args.learning_starts),
             "--hidden", args.hidden, "--batch-size", str(args.batch_size), "--run-dir", run_dir,
-            "--torch-threads", "1", "--no-progress", "--checkpoint-minutes", "1e9", "--eval-every", "0"]
+            "--torch-threads", "1", "--no-progress", "--checkpoint-minutes", "1e9",
+            "--eval-every", "0"]
     if gamma == "adaptive":
         argv += ["--c", "1e-9"]  # keep both critic sets training for the whole timed window
     torch.optim.Adam = SeparateAdams if separate_adams else ADAM
@@ -102,8 +104,9 @@ def run_sb3(args):
     STAMPS.clear()
     torch.set_num_threads(1)
     model = SAC("MlpPolicy", gym.make("Timed-v0"), learning_rate=3e-4, buffer_size=100_000,
-                learning_starts=args.learning_starts, batch_size=args.batch_size, tau=0.005, gamma=0.98,
-                train_freq=1, gradient_steps=1, ent_coef=sac_adg.Args.alpha, policy_kwargs=dict(net_arch=[int(h) for h in args.hidden.split(",")]),
+                learning_starts=args.learning_starts, batch_size=args.batch_size, tau=0.005,
+                gamma=0.98, train_freq=1, gradient_steps=1, ent_coef=sac_adg.Args.alpha,
+                policy_kwargs=dict(net_arch=[int(h) for h in args.hidden.split(",")]),
                 device="cpu", seed=0, verbose=0)
     model.learn(total_timesteps=args.learning_starts + args.warmup + args.steps, progress_bar=False)
     return steps_per_second(args.learning_starts, args.warmup)
@@ -113,14 +116,18 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--env-id", default="PlanarArm-v0", help="env to run all agents on")
     p.add_argument("--steps", type=int, default=3000, help="timed steps per run")
-    p.add_argument("--warmup", type=int, default=200, help="untimed gradient steps after learning starts")
+    p.add_argument("--warmup", type=int, default=200,
+                   help="untimed gradient steps after learning starts")
     p.add_argument("--learning-starts", type=int, default=500)
-    p.add_argument("--hidden", default=sac_adg.Args.hidden, help="hidden layer sizes, comma-separated")
+    p.add_argument("--hidden", default=sac_adg.Args.hidden,
+                   help="hidden layer sizes, comma-separated")
     p.add_argument("--batch-size", type=int, default=sac_adg.Args.batch_size)
-    p.add_argument("--repeats", type=int, default=3, help="interleaved repeats; the median is reported")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="interleaved repeats; the median is reported")
     args = p.parse_args()
     if min(args.steps, args.warmup + 1, args.learning_starts, args.batch_size, args.repeats) < 1:
-        p.error("--steps, --learning-starts, --batch-size and --repeats must be >= 1, --warmup >= 0")
+        p.error("--steps, --learning-starts, --batch-size and --repeats must be >= 1, "
+                "--warmup >= 0")
     if not all(h.strip().isdigit() and int(h) > 0 for h in args.hidden.split(",")):
         p.error("--hidden must be comma-separated positive integers like 128,128")
     if args.env_id in sac_adg.ARM_IDS:
@@ -135,7 +142,8 @@ def main():
 
     agents = {"sac_adg.py fixed (gamma 0.98)": lambda d: run_sac_adg("0.98", args, d),
               "sac_adg.py adaptive (2 critic sets)": lambda d: run_sac_adg("adaptive", args, d),
-              "sac_adg.py fixed, separate Adams (CleanRL)": lambda d: run_sac_adg("0.98", args, d, True),
+              "sac_adg.py fixed, separate Adams (CleanRL)":
+                  lambda d: run_sac_adg("0.98", args, d, True),
               f"SB3 SAC {stable_baselines3.__version__}": lambda d: run_sb3(args)}
     results = {name: [] for name in agents}
     with tempfile.TemporaryDirectory() as tmp:
@@ -147,23 +155,26 @@ def main():
                       file=sys.stderr)
     sb3 = results[f"SB3 SAC {stable_baselines3.__version__}"]
     targets = ["≥ 1.2", "≥ 0.7", "", "1"]
-    print(f"\n{args.env_id}, {args.hidden} MLPs, batch {args.batch_size}, 1 torch thread, {args.steps} timed steps "
-          f"after {args.learning_starts} random + {args.warmup} warm-up steps, median of {args.repeats} "
-          f"interleaved runs; {time.strftime('%Y-%m-%d')}, {cpu_name()}, "
-          f"{os.cpu_count()} cores, torch {torch.__version__}, numpy {np.__version__}\n")
-    print("| agent | nets trained per step | steps/s (median) | all runs | ratio vs SB3 (median) | target |")
+    print(f"\n{args.env_id}, {args.hidden} MLPs, batch {args.batch_size}, 1 torch thread, "
+          f"{args.steps} timed steps after {args.learning_starts} random + {args.warmup} warm-up "
+          f"steps, median of {args.repeats} interleaved runs; {time.strftime('%Y-%m-%d')}, "
+          f"{cpu_name()}, {os.cpu_count()} cores, torch {torch.__version__}, numpy "
+          f"{np.__version__}\n")
+    print("| agent | nets trained per step | steps/s (median) | all runs | ratio vs SB3 (median) "
+          "| target |")
     print("|---|---|---|---|---|---|")
     nets = ["policy, twin Q, V (+ V target)", "policy, 2 × (twin Q, V) (+ 2 V targets)",
             "policy, twin Q, V (+ V target)", "policy, twin Q (+ 2 Q targets)"]
     for (name, values), net, target in zip(results.items(), nets, targets):
         ratio = statistics.median(v / b for v, b in zip(values, sb3))
-        print(f"| {name} | {net} | {statistics.median(values):.0f} | {', '.join(f'{v:.0f}' for v in values)} | "
-              f"{ratio:.2f} | {target} |")
-    print(f"\nNotes: SB3's SAC is the later SAC form (twin Q and their target copies, no V net), here with the "
-          f"same constant entropy weight ({sac_adg.Args.alpha}) and gamma 0.98; sac_adg.py is the paper's "
-          "value-network SAC (per discount: twin Q, V and a target V), its adaptive run keeping both critic sets "
-          "training (c = 1e-9, so they never meet). All nets are 2 hidden layers of the same width; every agent "
-          "also runs the policy once per step to act.")
+        print(f"| {name} | {net} | {statistics.median(values):.0f} | "
+              f"{', '.join(f'{v:.0f}' for v in values)} | {ratio:.2f} | {target} |")
+    print("\nNotes: SB3's SAC is the later SAC form (twin Q and their target copies, no V net), "
+          f"here with the same constant entropy weight ({sac_adg.Args.alpha}) and gamma 0.98; "
+          "sac_adg.py is the paper's value-network SAC (per discount: twin Q, V and a target V), "
+          "its adaptive run keeping both critic sets training (c = 1e-9, so they never meet). All "
+          "nets are 2 hidden layers of the same width; every agent also runs the policy once per "
+          "step to act.")
 
 
 if __name__ == "__main__":

@@ -24,12 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, installed or not
+# run from a checkout, installed or not
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import tetris  # noqa: E402
 
 
 def rate(run_once, seconds):
-    """Best of three windows: placements per second. run_once() does some work, returns its count."""
+    """Best of three windows: placements per second. run_once() does some work, returns its
+    count."""
     best = 0.0
     for _ in range(3):
         done, start = 0, time.perf_counter()
@@ -112,11 +114,14 @@ def peer_jax(n, seconds, drops_only):
     def batched(states, actions, key):
         return jax.vmap(step_autoreset)(states, actions, jax.random.split(key, n))
 
-    _, states, _ = jax.vmap(lambda k: reset(TETROMINOES, k, config))(jax.random.split(jax.random.PRNGKey(0), n))
+    _, states, _ = jax.vmap(lambda k: reset(TETROMINOES, k, config))(
+        jax.random.split(jax.random.PRNGKey(0), n))
     per_placement = 1.0 if drops_only else atomic_actions_per_placement()
     rng = np.random.default_rng(0)
-    hard_drop, others = 6, np.array([0, 1, 3, 4])  # left, right, rotate x2 (see tetris_fn.update_state)
-    stream = np.where(rng.random((64, n)) < 1 / per_placement, hard_drop, rng.choice(others, (64, n)))
+    hard_drop = 6
+    others = np.array([0, 1, 3, 4])  # left, right, rotate x2 (see tetris_fn.update_state)
+    stream = np.where(rng.random((64, n)) < 1 / per_placement, hard_drop,
+                      rng.choice(others, (64, n)))
     stream = jnp.asarray(stream, jnp.int32)
     keys = jax.random.split(jax.random.PRNGKey(1), len(stream))
     states = batched(states, stream[0], keys[0])[0]  # compile outside the timing
@@ -133,7 +138,8 @@ def peer_jax(n, seconds, drops_only):
 
 def machine():
     try:
-        model = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+        model = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                     if line.startswith("model name"))
     except (OSError, StopIteration):
         model = platform.processor() or platform.machine()
     return f"{model}, {os.cpu_count()} cores"
@@ -147,15 +153,19 @@ def main():
     for n in (1, 16, 256):
         rows.append((f"ours: TetrisVectorEnv, N={n}", ours_vector(n, args.seconds)))
     try:
-        rows.append(("peer: tetris-gymnasium + GroupedActionsObservations", peer_grouped(args.seconds)))
+        rows.append(("peer: tetris-gymnasium + GroupedActionsObservations",
+                     peer_grouped(args.seconds)))
         for n in (1, 256):
-            rows.append((f"peer: tetris-gymnasium JAX, batch {n}, hard drops only", peer_jax(n, args.seconds, True)))
-            rows.append((f"peer: tetris-gymnasium JAX, batch {n}, full placements", peer_jax(n, args.seconds, False)))
+            rows.append((f"peer: tetris-gymnasium JAX, batch {n}, hard drops only",
+                         peer_jax(n, args.seconds, True)))
+            rows.append((f"peer: tetris-gymnasium JAX, batch {n}, full placements",
+                         peer_jax(n, args.seconds, False)))
     except ImportError as err:
         print(f"peer rows skipped ({err}); install them with: pip install -e \".[bench]\"")
     grouped = dict(rows).get("peer: tetris-gymnasium + GroupedActionsObservations")
     print(f"\n{time.strftime('%Y-%m-%d')}, {machine()}, "
-          f"{platform.python_implementation()} {platform.python_version()}, numpy {np.__version__}\n")
+          f"{platform.python_implementation()} {platform.python_version()}, "
+          f"numpy {np.__version__}\n")
     print("| env | placements/s | × grouped wrapper |")
     print("|---|---:|---:|")
     for name, value in rows:
@@ -165,7 +175,8 @@ def main():
     if jax_drops:
         ours = dict(rows)["ours: TetrisVectorEnv, N=256"]
         print(f"\nTetrisVectorEnv N=256 / JAX batch-256 hard drops alone: {ours / jax_drops:.2f}×")
-    print(f"(JAX full placements: {atomic_actions_per_placement():.2f} atomic actions per random placement)")
+    print(f"(JAX full placements: {atomic_actions_per_placement():.2f} atomic actions per random "
+          "placement)")
 
 
 if __name__ == "__main__":

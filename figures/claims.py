@@ -18,13 +18,13 @@ def claims_table(results):
              "A difference is resolved where its 95% Welch t CI and its bootstrap CI over seeds "
              "both exclude 0; intervals shown are Welch's (differences) and Student t (means). The "
              "rules: *beats every fixed γ*, adaptive resolved above each; *near the best*, both "
-             "CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the best*, "
-             "the fixed γ nearest the mean meeting γ1 is the best or tied with it (not resolved "
-             "below it), while some fixed γ is resolved below the best (with the verdict a fair "
-             f"coin's mean meeting point, {COIN_MEETING:.3f}, would get: the yardstick of the "
-             "coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), no fixed γ "
-             "resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved below every "
-             "other setting, the increasing schedule included.", "",
+             "CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the "
+             "best*, the fixed γ nearest the mean meeting γ1 is the best or tied with it (not "
+             "resolved below it), while some fixed γ is resolved below the best (with the verdict "
+             f"a fair coin's mean meeting point, {COIN_MEETING:.3f}, would get: the yardstick of "
+             "the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), no "
+             "fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved "
+             "below every other setting, the increasing schedule included.", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
     skipped = []

@@ -22,11 +22,13 @@ KEEP = ("args.json", "final.json", "evals.csv", "process_cpu.csv")  # those a ru
 
 
 def read_csv(path):
-    """Rows of a CSV as dicts; `path` may also be the .csv.gz beside it (committed logs are gzipped)."""
+    """Rows of a CSV as dicts; `path` may also be the .csv.gz beside it (committed logs are
+    gzipped)."""
     path = Path(path)
     if not path.exists() and Path(str(path) + ".gz").exists():
         path = Path(str(path) + ".gz")
-    with (gzip.open(path, "rt", newline="") if path.suffix == ".gz" else open(path, newline="")) as f:
+    with (gzip.open(path, "rt", newline="") if path.suffix == ".gz"
+          else open(path, newline="")) as f:
         return list(csv.DictReader(f))
 
 
@@ -70,7 +72,8 @@ def compact_run(src, dst, every=10, unfinished=False):
         if (src / name).exists():
             shutil.copyfile(src / name, dst / name)
     if (src / "updates.csv").exists():
-        with open(src / "updates.csv", "rb") as f, gzip.GzipFile(dst / "updates.csv.gz", "wb", mtime=0) as out:
+        with (open(src / "updates.csv", "rb") as f,
+              gzip.GzipFile(dst / "updates.csv.gz", "wb", mtime=0) as out):
             shutil.copyfileobj(f, out)
     else:  # a committed run: its updates.csv.gz as it is
         shutil.copyfile(src / "updates.csv.gz", dst / "updates.csv.gz")

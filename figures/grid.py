@@ -3,10 +3,13 @@
     python figures/grid.py tetris                  # PPO on Tetris: Fig. 8, 9, Table 2
     python figures/grid.py arm_episodic            # SAC, episodic arm: Fig. 12, 13, Table 3
     python figures/grid.py arm_continuing          # SAC, continuing arm: Fig. 14, 15, Table 4
-    python figures/grid.py tetris arm_episodic arm_continuing   # all three in one queue, seed by seed
-    python figures/grid.py arm_continuing tetris --order task   # one queue, the first task's grid first
-    python figures/grid.py tetris --print-commands > cmds.txt   # one line per run, from the repo root:
-    parallel -j 8 < cmds.txt                                   # GNU parallel, or a job array's lines
+    python figures/grid.py tetris arm_episodic arm_continuing  # all three in one queue, seed by
+                                                              # seed
+    python figures/grid.py arm_continuing tetris --order task  # one queue, the first task's grid
+                                                              # first
+    python figures/grid.py tetris --print-commands > cmds.txt  # one line per run, from the repo
+                                                              # root:
+    parallel -j 8 < cmds.txt                                  # GNU parallel, or a job array's lines
 
 Runs go to `runs/grid/<task>/<env>__<mode>__s<seed>/`. Before anything runs, every existing run
 folder is checked against the grid: its args.json must hold the grid's arguments for that run (and
@@ -22,8 +25,8 @@ Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only thro
 the CPU and wall time of each process grid.py ran for the run; checkpoints stay under
 `runs/`). Tetris grids commit `train.csv` instead of their games: a row per 10 updates with the
 games' count, mean and max of each measure (figures/compact.py): the earlier 3M-placement grid
-went from 16 MB to 4 MB. `--collect` refuses to replace a committed run made with other arguments or another budget
-unless `--force` is given.
+went from 16 MB to 4 MB. `--collect` refuses to replace a committed run made with other
+arguments or another budget unless `--force` is given.
 """
 
 import argparse
@@ -45,43 +48,55 @@ from tqdm import tqdm
 import compact  # this folder: the compact logs of long runs
 
 ROOT = Path(__file__).resolve().parents[1]
-# Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot run
-# was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three grids left.
+# Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
+# run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
+# grids left.
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=9_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
-                   args=["--eval-every", "500000"]),  # 3 evaluations (150 games) in a run's last 20%
+                   # 3 evaluations (150 games) in a run's last 20%
+                   args=["--eval-every", "500000"]),
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=90_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
-                         args=["--eval-episodes", "50"]),  # 50 start/goal pairs: 10 give success in steps of 0.1
+                         # 50 start/goal pairs: 10 give success in steps of 0.1
+                         args=["--eval-episodes", "50"]),
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=150_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"],
                            args=["--eval-episodes", "20"]),  # twice the default's test episodes
-    # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the adaptive row
-    # of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran with the T-step target
-    "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000, gammas=["adaptive"]),
-    "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000, gammas=["adaptive"],
-                          variants={f"c{c}": ["--c", c] for c in ("0.001", "0.003", "0.01", "0.03")}),
-    # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed gamma of
-    # the committed tables, with evaluations along the way), and the episodic arm with goals anywhere
+    # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the
+    # adaptive row of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran
+    # with the T-step target
+    "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
+                            gammas=["adaptive"]),
+    "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000,
+                          gammas=["adaptive"],
+                          variants={f"c{c}": ["--c", c]
+                                    for c in ("0.001", "0.003", "0.01", "0.03")}),
+    # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed
+    # gamma of the committed tables, with evaluations along the way), and the episodic arm with
+    # goals anywhere
     "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
                          gammas=["adaptive", "0.9", "0.5"], compact=True),
     "pilot_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                gammas=["adaptive", "0.7", "0.98"]),
-    "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000, gammas=["0.98", "0.7"],
-                                 variants={"wide": ["--env-kwargs", '{"max_goal_distance": null}']}),
-    "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=300_000,
-                                 gammas=["adaptive", "0.75", "0.99"]),
+    "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                                 gammas=["0.98", "0.7"],
+                                 variants={"wide": ["--env-kwargs",
+                                                    '{"max_goal_distance": null}']}),
+    "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                 total_steps=300_000, gammas=["adaptive", "0.75", "0.99"]),
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
 COMPACT_EVERY = 10  # updates per train.csv row of a grid with compact=True
 # what may differ between a run's args.json and the grid's plan without making it another run
-FREE = ("total_steps", "run_dir", "runs_root", "resume", "progress", "torch_threads", "checkpoint_minutes", "device")
+FREE = ("total_steps", "run_dir", "runs_root", "resume", "progress", "torch_threads",
+        "checkpoint_minutes", "device")
 
 
 class GridError(Exception):
-    """A run folder or committed log that the grid must not touch: main() prints one line, exits 2."""
+    """A run folder or committed log that the grid must not touch: main() prints one line,
+    exits 2."""
 
 
 def mode_name(gamma):
@@ -104,12 +119,16 @@ def plan(task, seeds, total_steps, runs_root, device="cpu", gammas=None):
             if gammas is not None and gamma not in gammas:
                 continue
             for variant, extra in grid.get("variants", {"": []}).items():
-                name = f"{grid['env']}__{mode_name(gamma)}{'__' + variant if variant else ''}__s{seed}"
+                name = (f"{grid['env']}__{mode_name(gamma)}"
+                        f"{'__' + variant if variant else ''}__s{seed}")
                 cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
-                       "--env-id", grid["env"], "--total-steps", str(total_steps or grid["total_steps"]),
-                       "--run-dir", rel(runs_root / task / name), "--torch-threads", "1", "--no-progress",
+                       "--env-id", grid["env"],
+                       "--total-steps", str(total_steps or grid["total_steps"]),
+                       "--run-dir", rel(runs_root / task / name),
+                       "--torch-threads", "1", "--no-progress",
                        *grid.get("args", []), *extra]
-                if device != "cpu":  # a device does not make another run (FREE): the same folders, resumable
+                # a device does not make another run (FREE): the same folders, resumable
+                if device != "cpu":
                     cmd += ["--device", device]
                 runs.append((runs_root / task / name, cmd))
     return runs
@@ -145,25 +164,30 @@ def differences(run_args, planned, free=FREE):
 
 
 def run_state(run_dir, cmd):
-    """'new', 'resume' or 'finished' for a planned run; GridError if the folder holds another run."""
+    """'new', 'resume' or 'finished' for a planned run; GridError if the folder holds another
+    run."""
     if not (run_dir / "args.json").exists() or not (run_dir / "checkpoint.pt").exists():
         return "new"  # cut off before its first checkpoint (or never started): start over
     run_args, planned = json.loads((run_dir / "args.json").read_text()), planned_args(cmd)
     changed = differences(run_args, planned)
     if changed:
-        what = "another version of the agent" if changed == ["version"] else f"other {', '.join(changed)}"
-        raise GridError(f"{rel(run_dir)} holds a run with {what} than this grid's: move it away, or run the "
-                        f"grid it belongs to")
+        what = ("another version of the agent" if changed == ["version"]
+                else f"other {', '.join(changed)}")
+        raise GridError(f"{rel(run_dir)} holds a run with {what} than this grid's: move it away, "
+                        "or run the grid it belongs to")
     if run_args["total_steps"] > planned["total_steps"]:
-        raise GridError(f"{rel(run_dir)} ran to {run_args['total_steps']:,} steps, more than this grid's "
-                        f"{planned['total_steps']:,}: pass --total-steps {run_args['total_steps']} or move it away")
-    finished = (run_dir / "final.json").exists() and run_args["total_steps"] == planned["total_steps"]
+        raise GridError(f"{rel(run_dir)} ran to {run_args['total_steps']:,} steps, more than this "
+                        f"grid's {planned['total_steps']:,}: pass --total-steps "
+                        f"{run_args['total_steps']} or move it away")
+    finished = ((run_dir / "final.json").exists()
+                and run_args["total_steps"] == planned["total_steps"])
     return "finished" if finished else "resume"
 
 
 def committed_state(committed, cmd):
-    """'finished' if the committed copy of a planned run (figures/data/<task>/<run>) holds a final.json
-    and the plan's arguments and budget, else None: --skip-committed, a grid finished on a fresh clone."""
+    """'finished' if the committed copy of a planned run (figures/data/<task>/<run>) holds a
+    final.json and the plan's arguments and budget, else None: --skip-committed, a grid finished
+    on a fresh clone."""
     if not (committed / "final.json").exists() or not (committed / "args.json").exists():
         return None
     run_args, planned = json.loads((committed / "args.json").read_text()), planned_args(cmd)
@@ -204,16 +228,18 @@ def collect(run_dir, target, compact_logs=False):
             shutil.copy2(run_dir / name, target / name)
     for name in LOGS:
         if (run_dir / name).exists():
-            with open(run_dir / name, "rb") as src, gzip.GzipFile(target / (name + ".gz"), "wb", mtime=0) as dst:
+            with (open(run_dir / name, "rb") as src,
+                  gzip.GzipFile(target / (name + ".gz"), "wb", mtime=0) as dst):
                 shutil.copyfileobj(src, dst)
 
 
 def reap(proc, run_dir, started, wait=False):
     """proc's return code if it ended (None if not; wait: until it ends). An ended run's process CPU
-    time (the children's rusage just before and after this one is reaped: waitpid reaps only it), wall
-    time and the step it started from go to run_dir/process_cpu.csv, a row per process; a run whose
-    first row starts at step 0 has every process timed, and 1 - its last train_cpu_s (evals.csv) / the
-    rows' CPU sum is the share of its CPU that was not training. started: (monotonic time, step)."""
+    time (the children's rusage just before and after this one is reaped: waitpid reaps only it),
+    wall time and the step it started from go to run_dir/process_cpu.csv, a row per process; a run
+    whose first row starts at step 0 has every process timed, and 1 - its last train_cpu_s
+    (evals.csv) / the rows' CPU sum is the share of its CPU that was not training. started:
+    (monotonic time, step)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     code = proc.wait() if wait else proc.poll()
     if code is not None:
@@ -221,7 +247,8 @@ def reap(proc, run_dir, started, wait=False):
         cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
         path = run_dir / "process_cpu.csv"
         with open(path, "a") as f:
-            f.write(("" if path.exists() and path.stat().st_size else "returncode,cpu_s,wall_s,start_step\n")
+            f.write(("" if path.exists() and path.stat().st_size
+                     else "returncode,cpu_s,wall_s,start_step\n")
                     + f"{code},{cpu:.1f},{time.monotonic() - started[0]:.1f},{started[1]}\n")
     return code
 
@@ -235,22 +262,32 @@ def argument_parser():
                         help=f"one or more of: {', '.join(sorted(GRIDS))}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
     parser.add_argument("--gammas", nargs="+", metavar="GAMMA",
-                        help="only these settings of the tasks' grids (default: all), e.g. adaptive 0.7")
-    parser.add_argument("--total-steps", type=int, default=0, help="per-run budget (default: each task's own)")
+                        help="only these settings of the tasks' grids (default: all), e.g. "
+                             "adaptive 0.7")
+    parser.add_argument("--total-steps", type=int, default=0,
+                        help="per-run budget (default: each task's own)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
-    parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid", help="where the run folders go")
-    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="the agents' --device")
+    parser.add_argument("--runs-root", type=Path, default=ROOT / "runs" / "grid",
+                        help="where the run folders go")
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
+                        help="the agents' --device")
     parser.add_argument("--order", default="seed", choices=["seed", "task"],
-                        help="several tasks: queue seed by seed across them, or task by task in the order given")
-    parser.add_argument("--print-commands", action="store_true", help="print one command line per run, run nothing")
+                        help="several tasks: queue seed by seed across them, or task by task in "
+                             "the order given")
+    parser.add_argument("--print-commands", action="store_true",
+                        help="print one command line per run, run nothing")
     parser.add_argument("--collect", action="store_true",
-                        help="copy the logs of every run so far (finished or not) to figures/data/<task>, run nothing")
-    parser.add_argument("--force", action="store_true", help="--collect: replace committed runs made otherwise")
+                        help="copy the logs of every run so far (finished or not) to "
+                             "figures/data/<task>, run nothing")
+    parser.add_argument("--force", action="store_true",
+                        help="--collect: replace committed runs made otherwise")
     parser.add_argument("--data-root", type=Path, default=ROOT / "figures" / "data",
-                        help="the committed logs: where --collect copies to, what --skip-committed reads")
+                        help="the committed logs: where --collect copies to, what "
+                             "--skip-committed reads")
     parser.add_argument("--skip-committed", action="store_true",
-                        help="count a run as finished when --data-root holds its final.json at the grid's budget "
-                             "and arguments (finish a grid on a machine without its runs/ folder)")
+                        help="count a run as finished when --data-root holds its final.json at "
+                             "the grid's budget and arguments (finish a grid on a machine "
+                             "without its runs/ folder)")
     return parser
 
 
@@ -291,31 +328,37 @@ def run_grid(args, parser):
         if unknown:
             parser.error(f"--gammas: {', '.join(unknown)} is not a setting of {', '.join(tasks)} "
                          f"(settings: {', '.join(sorted(known))})")
-    if args.order == "seed":  # a queue cut short holds every setting of every task at its first seeds
+    if args.order == "seed":
+        # a queue cut short holds every setting of every task at its first seeds
         runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
-                for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root, args.device,
-                                         args.gammas)]
+                for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root,
+                                         args.device, args.gammas)]
     else:  # "task": a queue cut short holds the whole grids of the first tasks
         runs = [(run_dir, cmd) for task in tasks
-                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps, args.runs_root, args.device,
-                                         args.gammas)]
-    budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"] for run_dir, _ in runs}
+                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps,
+                                         args.runs_root, args.device, args.gammas)]
+    budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"]
+              for run_dir, _ in runs}
     if args.collect:
-        present = [run_dir for run_dir, _ in runs if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged
+        present = [run_dir for run_dir, _ in runs
+                   if run_dir.exists() and steps_done(run_dir) > 0]  # an update logged
         for run_dir in present:  # every check before any copy: all or nothing
             check_collect(run_dir, args.data_root / run_dir.parent.name / run_dir.name, args.force)
         for run_dir in present:
             task = run_dir.parent.name
-            collect(run_dir, args.data_root / task / run_dir.name, GRIDS[task].get("compact", False))
+            collect(run_dir, args.data_root / task / run_dir.name,
+                    GRIDS[task].get("compact", False))
         for task in tasks:
             done = sum(run_dir.parent.name == task for run_dir in present)
             print(f"{task}: collected {done} runs into {rel(args.data_root / task)}")
         return
-    states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}  # refuses before anything runs
+    # refuses before anything runs
+    states = {run_dir: run_state(run_dir, cmd) for run_dir, cmd in runs}
     if args.skip_committed:
         for run_dir, cmd in runs:
             if states[run_dir] == "new":
-                states[run_dir] = committed_state(args.data_root / run_dir.parent.name / run_dir.name, cmd) or "new"
+                states[run_dir] = committed_state(
+                    args.data_root / run_dir.parent.name / run_dir.name, cmd) or "new"
     if args.print_commands:  # the runs still to do, each resumed where a checkpoint allows
         with contextlib.suppress(BrokenPipeError):  # piped into head, say
             for run_dir, cmd in runs:
@@ -329,24 +372,30 @@ def run_grid(args, parser):
         print(f"{task}: {len(mine)} runs, {len(mine) - left} finished, {left} to go, "
               f"{budget[mine[0]]:,} steps each")
     print(f"{args.jobs} at a time")
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background (nohup ... &)
+    # also when started in the background (nohup ... &)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed, started = {}, [], {}
     def progress():
-        return sum(budget[d] if states[d] == "finished" else min(budget[d], steps_done(d)) for d, _ in runs)
+        return sum(budget[d] if states[d] == "finished" else min(budget[d], steps_done(d))
+                   for d, _ in runs)
 
-    bar = tqdm(total=sum(budget.values()), initial=progress(), unit="step", unit_scale=True, smoothing=0.05)
+    bar = tqdm(total=sum(budget.values()), initial=progress(), unit="step", unit_scale=True,
+               smoothing=0.05)
     try:
         while todo or running:
             while todo and len(running) < args.jobs:
                 run_dir, cmd = todo.pop(0)
-                resume = ["--resume"] if states[run_dir] == "resume" else []  # the command's --total-steps extends it
-                if not resume and run_dir.exists():  # cut off before its first checkpoint: start over
+                # the command's --total-steps extends it
+                resume = ["--resume"] if states[run_dir] == "resume" else []
+                # cut off before its first checkpoint: start over
+                if not resume and run_dir.exists():
                     shutil.rmtree(run_dir)
                 run_dir.mkdir(parents=True, exist_ok=True)
                 log = open(run_dir / "stdout.log", "a")
                 started[run_dir] = (time.monotonic(), steps_done(run_dir))
-                running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume, stdout=log, stderr=subprocess.STDOUT,
+                running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume,
+                                                     stdout=log, stderr=subprocess.STDOUT,
                                                      env=env, cwd=ROOT), log)
             time.sleep(5)
             for run_dir, (proc, log) in list(running.items()):

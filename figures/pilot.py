@@ -10,13 +10,13 @@ The measure is the tables' eval score: S(B), the mean of a run's evaluations in 
 the tables would report had the run stopped at B (B is moved to the evaluation that ends it: PPO
 evaluates at the first whole update past each multiple of --eval-every). A run is *flat* at B when
 the last 20% of the run raised it by less than 10%: rise(B) = (S(B) - S(0.8 B)) / S(B) < 0.1 (a
-fall counts as flat: no longer rising; a run at S(B) <= 0 has not started and is not). One seed's evaluations
-are noisy (10 episodes each on the arm), so the budgets checked are multiples of the earlier grid's
-(1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from* B when it is
-flat at B and at the next multiple too: one low window alone does not make a curve flat. A grid's
-budget is the latest of its runs' flat-from budgets, leaving out a run that has not started: S(B)
-below 5% of the pilot's best S(B) at every budget (γ = 0.99 on the continuing arm, about 0.1 paths
-per episode beside 20, has no rise to speak of and cannot flatten).
+fall counts as flat: no longer rising; a run at S(B) <= 0 has not started and is not). One seed's
+evaluations are noisy (10 episodes each on the arm), so the budgets checked are multiples of the
+earlier grid's (1x, 1.5x, 2x, ...), whose windows hold several evaluations, and a run is flat *from*
+B when it is flat at B and at the next multiple too: one low window alone does not make a curve
+flat. A grid's budget is the latest of its runs' flat-from budgets, leaving out a run that has not
+started: S(B) below 5% of the pilot's best S(B) at every budget (γ = 0.99 on the continuing arm,
+about 0.1 paths per episode beside 20, has no rise to speak of and cannot flatten).
 """
 
 import argparse
@@ -45,21 +45,23 @@ PILOTS = {
     "pilot_arm_wide_goals": ("arm_episodic", "Episodic arm, goals anywhere, success ratio", 60_000),
     "pilot_arm_continuing": ("arm_continuing", "Continuing arm, paths per episode", 60_000),
 }
-GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic", "pilot_arm_wide_goals": "arm_episodic",
-           "pilot_arm_continuing": "arm_continuing"}
+GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic",
+           "pilot_arm_wide_goals": "arm_episodic", "pilot_arm_continuing": "arm_continuing"}
 SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids may take together
-MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)  # the budgets checked, in units of the earlier grid's
+# the budgets checked, in units of the earlier grid's
+MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)
 
 
 def end_of(steps, budget):
-    """The evaluation step that ends a run stopped at `budget`: the first at or past it, if within 2%
-    (PPO evaluates after whole updates), else budget itself."""
+    """The evaluation step that ends a run stopped at `budget`: the first at or past it, if within
+    2% (PPO evaluates after whole updates), else budget itself."""
     past = steps[(steps >= budget) & (steps <= 1.02 * budget)]
     return float(past[0]) if len(past) else float(budget)
 
 
 def score(steps, means, budget):
-    """S(budget): the mean of the evaluations in (0.8 end, end], end = end_of(budget); None if none."""
+    """S(budget): the mean of the evaluations in (0.8 end, end], end = end_of(budget); None if
+    none."""
     end = end_of(steps, budget)
     inside = (steps > (1 - WINDOW) * end) & (steps <= end)
     return float(means[inside].mean()) if inside.any() else None
@@ -81,14 +83,17 @@ def flat_at(steps, means, budget):
 
 
 def flat_from(steps, means, budgets):
-    """The smallest of `budgets` (ascending) at which the run is flat and still flat at the next one, or None."""
+    """The smallest of `budgets` (ascending) at which the run is flat and still flat at the next
+    one, or None."""
     reached = [b for b in budgets if end_of(steps, b) <= steps[-1]]
-    return next((b for b, after in zip(reached, reached[1:]) if flat_at(steps, means, b) and flat_at(steps, means, after)),
+    return next((b for b, after in zip(reached, reached[1:])
+                 if flat_at(steps, means, b) and flat_at(steps, means, after)),
                 None)
 
 
 def cost_per_step(run):
-    """Training CPU-seconds per env step, from the last evaluation's train_cpu_s (evaluations excluded)."""
+    """Training CPU-seconds per env step, from the last evaluation's train_cpu_s (evaluations
+    excluded)."""
     rows = read_csv(run / "evals.csv")
     return float(rows["train_cpu_s"][-1] / rows["global_step"][-1])
 
@@ -96,7 +101,8 @@ def cost_per_step(run):
 def load_pilot(folder, task):
     """[(setting name, steps, eval means, CPU-s per step, steps run)] for the runs under folder."""
     found = []
-    for run in sorted(p for p in folder.iterdir() if (p / "evals.csv").exists()) if folder.is_dir() else []:
+    for run in (sorted(p for p in folder.iterdir() if (p / "evals.csv").exists())
+                if folder.is_dir() else []):
         args = json.loads((run / "args.json").read_text())
         setting, _ = run_setting(args)
         name = label(setting) + (", goals anywhere"
@@ -115,9 +121,10 @@ def budget_label(steps):
 
 
 def pilot_flat(runs, earlier):
-    """A pilot's budget: the latest of its started runs' own flat_from (None if one of them never is).
-    Requiring every run flat at one budget and the next would ask more than one seed's evaluations
-    can tell: past its flat point, rise(B) of a continuing-arm run still swings by about ±15%."""
+    """A pilot's budget: the latest of its started runs' own flat_from (None if one of them never
+    is). Requiring every run flat at one budget and the next would ask more than one seed's
+    evaluations can tell: past its flat point, rise(B) of a continuing-arm run still swings by about
+    ±15%."""
     budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= max(r[5] for r in runs) * 1.02]
     counted = [r for r in runs if any(r[1] == c[1] for b in budgets for c in started(runs, b))]
     flats = [flat_from(steps, means, budgets) for _, _, steps, means, *_ in counted]
@@ -131,51 +138,60 @@ def started(runs, budget):
 
 
 def budget_table(pilots):
-    """Each grid's cost in core-hours at its pilot's flat budget and at the budget grid.py runs, from the
-    pilot's training CPU per step (all its runs' mean) plus the evaluations' share where measured."""
+    """Each grid's cost in core-hours at its pilot's flat budget and at the budget grid.py runs,
+    from the pilot's training CPU per step (all its runs' mean) plus the evaluations' share where
+    measured."""
     lines = ["### The budgets chosen", "",
-             f"Core-hours for {SEEDS} seeds of every setting: the pilot's training CPU per step (mean over its runs) "
-             "times the budget, plus the evaluations' measured share where grid.py timed the runs. "
+             f"Core-hours for {SEEDS} seeds of every setting: the pilot's training CPU per step "
+             "(mean over its runs) times the budget, plus the evaluations' measured share where "
+             "grid.py timed the runs. "
              f"The three grids together may take about {CAP_HOURS} core-hours.", "",
-             "| grid | runs | pilot: S at the earlier budget → at the last budget checked, per run | pilot flat from | "
-             "core-hours there | budget run (grid.py) | core-hours |",
+             "| grid | runs | pilot: S at the earlier budget → at the last budget checked, "
+             "per run | pilot flat from | core-hours there | budget run (grid.py) | core-hours |",
              "|---|---|---|---|---|---|---|"]
     total_flat, total = 0.0, 0.0
     for pilot, runs in pilots.items():
         task = GRID_OF[pilot]
-        if pilot == "pilot_arm_episodic" and "pilot_arm_wide_goals" in pilots and grid_samples_wide():
+        if (pilot == "pilot_arm_episodic" and "pilot_arm_wide_goals" in pilots
+                and grid_samples_wide()):
             continue  # the episodic grid runs goals anywhere: its budget is the wide-goal pilot's
         if pilot == "pilot_arm_wide_goals" and not grid_samples_wide():
             continue
-        n_runs = SEEDS * len(grid.GRIDS[task]["gammas"]) * len(grid.GRIDS[task].get("variants", {"": []}))
+        n_runs = (SEEDS * len(grid.GRIDS[task]["gammas"])
+                  * len(grid.GRIDS[task].get("variants", {"": []})))
         shares = [r[6] for r in runs if r[6] is not None]
         per_step = np.mean([r[4] for r in runs]) / (1 - (np.mean(shares) if shares else 0)) / 3600
         flat, chosen = pilot_flat(runs, PILOTS[pilot][2]), grid.GRIDS[task]["total_steps"]
-        flat_cell = f"{budget_label(flat)} | {n_runs * per_step * flat:.1f}" if flat else "not within the pilot | –"
+        flat_cell = (f"{budget_label(flat)} | {n_runs * per_step * flat:.1f}" if flat
+                     else "not within the pilot | –")
         total_flat += n_runs * per_step * (flat or np.nan)
         total += n_runs * per_step * chosen
-        lines.append(f"| {task} | {n_runs} | `{pilot}`: {course(runs, PILOTS[pilot][2])} | {flat_cell} | "
-                     f"{budget_label(chosen)} | {n_runs * per_step * chosen:.1f} |")
+        lines.append(f"| {task} | {n_runs} | `{pilot}`: {course(runs, PILOTS[pilot][2])} | "
+                     f"{flat_cell} | {budget_label(chosen)} | {n_runs * per_step * chosen:.1f} |")
     flat_total = f"{total_flat:.1f}" if np.isfinite(total_flat) else "– (not all flat)"
-    lines.append(f"| all {len(lines) - 6} grid{'s' if len(lines) > 7 else ''} | | | | {flat_total} | | **{total:.1f}** |")
-    lines += ["", "Flat from: the latest of the pilot's started runs' flat-from budgets (see each pilot's table)."]
+    lines.append(f"| all {len(lines) - 6} grid{'s' if len(lines) > 7 else ''} | | | | {flat_total} "
+                 f"| | **{total:.1f}** |")
+    lines += ["", "Flat from: the latest of the pilot's started runs' flat-from budgets (see each "
+              "pilot's table)."]
     return "\n".join(lines) + "\n"
 
 
 def course(runs, earlier):
-    """'adaptive 33.3 → 62.2 (9M); ...': each run's S at the earlier budget and at its last budget checked."""
+    """'adaptive 33.3 → 62.2 (9M); ...': each run's S at the earlier budget and at its last budget
+    checked."""
     parts = []
     for _, name, steps, means, *_ in runs:
         last = max(int(m * earlier) for m in MULTIPLES if m * earlier <= steps[-1] * 1.02)
         first = score(steps, means, earlier)
-        parts.append(f"{name} {'–' if first is None else f'{first:.3g}'} → {score(steps, means, last):.3g} "
-                     f"({budget_label(last)})")
+        parts.append(f"{name} {'–' if first is None else f'{first:.3g}'} → "
+                     f"{score(steps, means, last):.3g} ({budget_label(last)})")
     return "; ".join(parts)
 
 
 def grid_samples_wide():
     """Whether grid.py's episodic grid draws goals anywhere (the wide-goal pilot decided it)."""
-    return any("max_goal_distance" in arg for arg in sum(grid.GRIDS["arm_episodic"].get("variants", {}).values(), []))
+    return any("max_goal_distance" in arg
+               for arg in sum(grid.GRIDS["arm_episodic"].get("variants", {}).values(), []))
 
 
 def pilot_table(pilot, runs, earlier):
@@ -184,10 +200,11 @@ def pilot_table(pilot, runs, earlier):
     shares = [r[6] for r in runs if r[6] is not None]
     budgets = [int(m * earlier) for m in MULTIPLES if m * earlier <= ran * 1.02]
     lines = [f"### {title} (`{pilot}`, seed 1)", "",
-             "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change over its last 20% "
-             "(none where S(B) = 0). "
+             "S(B), the eval score had the run stopped at B, and in brackets rise(B), the change "
+             "over its last 20% (none where S(B) = 0). "
              f"Budgets in units of the earlier grid's {budget_label(earlier)}.", "",
-             "| run | " + " | ".join(f"{m:g}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
+             "| run | "
+             + " | ".join(f"{m:g}x ({budget_label(b)})" for m, b in zip(MULTIPLES, budgets))
              + " | ran to | flat from | training CPU-min per " + budget_label(earlier) + " |",
              "|---|" + "---|" * (len(budgets) + 3)]
     flats = []
@@ -195,18 +212,22 @@ def pilot_table(pilot, runs, earlier):
         cells = []
         for b in budgets:
             r = rise(steps, means, b)
-            cells.append("–" if r is None else f"{score(steps, means, b):.3g} ({r:+.0%})" if np.isfinite(r)
+            cells.append("–" if r is None
+                         else f"{score(steps, means, b):.3g} ({r:+.0%})" if np.isfinite(r)
                          else f"{score(steps, means, b):.3g}")  # S = 0: no rise to speak of
         flats.append(flat_from(steps, means, budgets))
         not_started = all(name not in {r[1] for r in started(runs, b)} for b in budgets)
-        flat = "not started" if not_started else budget_label(flats[-1]) if flats[-1] else "not within the run"
-        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | {flat} | {cost * earlier / 60:.1f} |")
+        flat = ("not started" if not_started
+                else budget_label(flats[-1]) if flats[-1] else "not within the run")
+        lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | {flat} | "
+                     f"{cost * earlier / 60:.1f} |")
     together = pilot_flat(runs, earlier)
     verdict = (f"Every started run flat from **{budget_label(together)}** or earlier." if together
                else "Not every started run is flat within the pilot.")
     if shares:
-        verdict += (f" Not training (evaluations, start-up, steps redone after a resume): {min(shares):.1%}–"
-                    f"{max(shares):.1%} of the process CPU of the {len(shares)} runs grid.py timed (process_cpu.csv).")
+        verdict += (" Not training (evaluations, start-up, steps redone after a resume): "
+                    f"{min(shares):.1%}–{max(shares):.1%} of the process CPU of the "
+                    f"{len(shares)} runs grid.py timed (process_cpu.csv).")
     return "\n".join(lines + ["", verdict]) + "\n"
 
 
@@ -225,12 +246,13 @@ def pilot_figure(pilots, out):
             ax.plot(steps, [score(steps, means, b) for b in steps], color=c, lw=2, label=name)
         for m in (1, 3):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
-        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
+        ax.xaxis.set_major_formatter(
+            matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
         ax.set(title=title, xlabel="env steps (dotted: earlier budget, dashed: 3x)")
         ax.title.set_fontsize(9)
         ax.legend(fontsize=7)
-    fig.suptitle("Pilot, one seed per setting. Thin: each evaluation; bold: S(B), the mean of the evaluations "
-                 "in the last 20% of B", fontsize=9)
+    fig.suptitle("Pilot, one seed per setting. Thin: each evaluation; bold: S(B), the mean of the "
+                 "evaluations in the last 20% of B", fontsize=9)
     fig.tight_layout()
     fig.savefig(out / "fig_pilot.png", dpi=120)
     plt.close(fig)
@@ -238,8 +260,10 @@ def pilot_figure(pilots, out):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", type=Path, default=HERE / "data", help="folder holding the pilot_<task> folders")
-    parser.add_argument("--out", type=Path, default=HERE, help="where pilot.md and fig_pilot.png go")
+    parser.add_argument("--data", type=Path, default=HERE / "data",
+                        help="folder holding the pilot_<task> folders")
+    parser.add_argument("--out", type=Path, default=HERE,
+                        help="where pilot.md and fig_pilot.png go")
     args = parser.parse_args(argv)
     pilots = {p: load_pilot(args.data / p, PILOTS[p][0]) for p in PILOTS}
     pilots = {p: runs for p, runs in pilots.items() if runs}
@@ -247,9 +271,11 @@ def main(argv=None):
         print(f"pilot: no runs under {args.data}/pilot_*, skipped")
         return
     parts = ["# The pilot: eval score against budget", "",
-             "Made by `python figures/pilot.py` (also run by make_figures.py) from `figures/data/pilot_*/`. "
-             f"S(B): the mean of a run's evaluations in the last {WINDOW:.0%} of B. Flat at B: rise(B) = "
-             f"(S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and at the next budget checked. "
+             "Made by `python figures/pilot.py` (also run by make_figures.py) from "
+             "`figures/data/pilot_*/`. "
+             f"S(B): the mean of a run's evaluations in the last {WINDOW:.0%} of B. Flat at B: "
+             f"rise(B) = (S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and at the "
+             "next budget checked. "
              "CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
     parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
     parts += [budget_table(pilots)]

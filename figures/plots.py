@@ -23,8 +23,8 @@ FIXED_COLORS = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:cyan", 
 
 def color(setting, settings=()):
     """One colour per setting: adaptive red (orange with Eq. 17 critics beside T-step ones),
-    increasing black, and the fixed γ of `settings` (the task's) in distinct colours, in order of γ,
-    so that neighbouring γ never share a hue."""
+    increasing black, and the fixed γ of `settings` (the task's) in distinct colours, in order of
+    γ, so that neighbouring γ never share a hue."""
     if setting.startswith("adaptive"):
         return "tab:orange" if setting == "adaptive_td" else "tab:red"
     if setting == "increasing":
@@ -196,8 +196,8 @@ def coin_flip_figure(groups, out):
     for ax in axes[0]:  # the first panel that drew something: a skipped one has no legend entries
         if not labels:
             handles, labels = ax.get_legend_handles_labels()
-    labels = [f"coin-flip null: Eq. 12 replayed {NULL_DRAWS:,} times per run with its own σ and c, "
-              "fair-coin signs" if name == "null" else name for name in labels]
+    labels = [f"coin-flip null: Eq. 12 replayed {NULL_DRAWS:,} times per run with its own σ and "
+              "c, fair-coin signs" if name == "null" else name for name in labels]
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(out / "fig_null_meeting.png", dpi=120)

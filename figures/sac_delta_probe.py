@@ -1,8 +1,8 @@
 """Which delta for SAC's sigma (Eq. 13)? A sac_adg.py run that also logs the alternatives.
 
     python figures/sac_delta_probe.py --run-dir runs/sac_delta/episodic -- --gamma adaptive --seed 1
-    python figures/sac_delta_probe.py --run-dir runs/sac_delta/continuing -- --gamma adaptive --seed 1 \\
-        --env-id PlanarArmContinuing-v0
+    python figures/sac_delta_probe.py --run-dir runs/sac_delta/continuing -- --gamma adaptive \\
+        --seed 1 --env-id PlanarArmContinuing-v0
 
 It runs sac_adg.py unchanged (the same logs, to the bit) and, at every adaptation step, also writes
 to RUN_DIR/deltas.csv three measures of critic 1's squared one-step TD error:
@@ -42,8 +42,10 @@ OPEN_PROBE = OPEN + '''\
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--run-dir", required=True, help="the run folder; deltas.csv goes there too")
-    parser.add_argument("agent_args", nargs=argparse.REMAINDER, help="sac_adg.py's arguments, after --")
+    parser.add_argument("--run-dir", required=True,
+                        help="the run folder; deltas.csv goes there too")
+    parser.add_argument("agent_args", nargs=argparse.REMAINDER,
+                        help="sac_adg.py's arguments, after --")
     args = parser.parse_args()
     source = (ROOT / "sac_adg.py").read_text()
     if source.count(ANCHOR) != 1 or source.count(OPEN) != 1:

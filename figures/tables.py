@@ -59,7 +59,8 @@ def training_table(task, runs, finals, counts, critics):
     if task == "arm_episodic":
         lines += ["Final success ratio: goals reached in each run's last 100 episodes. "
                   "Mean [95% bootstrap CI over seeds], then each seed.", "",
-                  "| setting | success ratio | per seed | final γ1 | paper: success | paper: γ1 |",
+                  "| setting | success ratio | per seed | final γ1 | paper: success | "
+                  "paper: γ1 |",
                   "|---|---|---|---|---|---|"]
     else:
         what = ("lines cleared in one game" if task == "tetris"
@@ -108,8 +109,8 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None):
              "(t_{n−1} sd / √n, from these seeds' spread) where it is above. "
              f"Started: the seeds scoring at least {STARTED:.0%} of the best setting's mean (the "
              "pilot's rule for a run that has started to learn). Rise: the change of the seeds' "
-             "mean score over the runs' last 20% of steps, (S(B) − S(0.8 B)) / S(B), where S(B) is "
-             "the score had the runs stopped at B; under 10% is the pilot's \"flat\".",
+             "mean score over the runs' last 20% of steps, (S(B) − S(0.8 B)) / S(B), where S(B) "
+             "is the score had the runs stopped at B; under 10% is the pilot's \"flat\".",
              "", "| setting | eval score | ± | started | rise over the last 20% | per seed |",
              "|---|---|---|---|---|---|"]
     if left_out:
@@ -183,11 +184,11 @@ def coin_flip_table(groups, which=""):
     flip?"""
     lines = [f"### Is the meeting point a coin flip?{which}", "",
              "Per adaptive run: the two-critic updates (PPO) or adaptation intervals (SAC), the "
-             "share of them with mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided binomial "
-             "p-value against 1/2, the meeting γ1 and the env step it met at (with its share of "
-             f"the run's budget), and where it falls among {NULL_DRAWS:,} meeting points of Eq. 12 "
-             "replayed with the run's own σ sequence and c but fair-coin signs (null mean and 95% "
-             "range).", "",
+             "share of them with mean A(γ1) < mean A(γ2) (γ1 moves up) and its two-sided "
+             "binomial p-value against 1/2, the meeting γ1 and the env step it met at (with its "
+             f"share of the run's budget), and where it falls among {NULL_DRAWS:,} meeting points "
+             "of Eq. 12 replayed with the run's own σ sequence and c but fair-coin signs (null "
+             "mean and 95% range).", "",
              "| runs | seed | c | two-critic updates | share A(γ1) < A(γ2) | p (binomial) | "
              "meeting γ1 | met at env step (share of the run) | null: mean [2.5%, 97.5%] | "
              "percentile |",
@@ -214,19 +215,20 @@ def move_order_table(groups, which=""):
     lines = [f"### When does each discount move?{which}", "",
              "Per adaptive run, over the two-critic updates (PPO) or adaptation intervals (SAC) in "
              "which Eq. 12 moved a discount. γ2 moves, γ1 moves: how many of each. Lead: the γ2 "
-             "moves before γ1's first, and γ2 after them; p (lead): the chance of a lead that long "
-             "if the moves came in random order (the coin-flip null, given the counts). Order: the "
-             "share of (γ2 move, γ1 move) pairs in which the γ1 move is the later, 0.5 when they "
-             "are interleaved at random and 1 when every γ2 move comes first, with its two-sided "
-             f"permutation p-value ({NULL_DRAWS:,} random placements). Then the mean A(γ1), A(γ2) "
-             "over each kind of move. For PPO (GAE, λ = 1 here) a batch's mean advantage is its "
-             "critic's mean error against the T-step return bootstrapped from its own V(s_T): "
-             "negative when the critic over-estimates, positive when it lags; returns scale with "
-             "1/(1−γ), so A(γ2) is larger in size either way. For SAC, Eq. 22's A(γ_i) = Q_i(s, a) "
-             "− α log π(a|s) − V_i(s) on replayed (s, a). Meeting γ1 is in the coin-flip table.",
+             "moves before γ1's first, and γ2 after them; p (lead): the chance of a lead that "
+             "long if the moves came in random order (the coin-flip null, given the counts). "
+             "Order: the share of (γ2 move, γ1 move) pairs in which the γ1 move is the later, "
+             "0.5 when they are interleaved at random and 1 when every γ2 move comes first, with "
+             f"its two-sided permutation p-value ({NULL_DRAWS:,} random placements). Then the mean "
+             "A(γ1), A(γ2) over each kind of move. For PPO (GAE, λ = 1 here) a batch's mean "
+             "advantage is its critic's mean error against the T-step return bootstrapped from its "
+             "own V(s_T): negative when the critic over-estimates, positive when it lags; returns "
+             "scale with 1/(1−γ), so A(γ2) is larger in size either way. For SAC, Eq. 22's "
+             "A(γ_i) = Q_i(s, a) − α log π(a|s) − V_i(s) on replayed (s, a). Meeting γ1 is "
+             "in the coin-flip table.",
              "",
-             "| runs | seed | c | γ2 moves | γ1 moves | lead: moves, γ2 after | p (lead) | order | "
-             "p (order) | A(γ1), A(γ2) when γ2 moved | A(γ1), A(γ2) when γ1 moved |",
+             "| runs | seed | c | γ2 moves | γ1 moves | lead: moves, γ2 after | p (lead) | "
+             "order | p (order) | A(γ1), A(γ2) when γ2 moved | A(γ1), A(γ2) when γ1 moved |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for title, task, rows in groups:
         for r in sorted(rows, key=lambda r: (r["c"], r["seed"])):
@@ -274,9 +276,9 @@ def delta_table(folder):
              "v_single": "V_ψ1's TD error, one batch of 128",
              "q_single": "Q_θ1's TD error, one batch (before)"}
     lines = ["### Which δ for SAC's σ (Eq. 13)?", "",
-             "σ_t = 1 + |δ_{t−1} − δ_t| / δ_t from three measures of δ logged side by side in one "
-             "run per arm task (`figures/sac_delta_probe.py`, seed 1, 60k steps, adaptive). Every "
-             "adaptation interval of the run.", "",
+             "σ_t = 1 + |δ_{t−1} − δ_t| / δ_t from three measures of δ logged side by "
+             "side in one run per arm task (`figures/sac_delta_probe.py`, seed 1, 60k steps, "
+             "adaptive). Every adaptation interval of the run.", "",
              "| task | δ | intervals | σ median | σ 90th pct | σ max | "
              "mean step c/σ, in units of c |",
              "|---|---|---|---|---|---|---|"]
