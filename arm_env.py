@@ -32,6 +32,7 @@ JOINT_LIMIT = math.pi  # every joint lives in [-pi, pi]; no wrap-around (a real 
 MIN_GOAL_DISTANCE_IN_BETAS = 4.0  # goals start at least 4*beta away (3+ full steps)
 MAX_SAMPLING_TRIES = 10_000
 MODES = ("episodic", "continuing")
+OBSERVATIONS = ("joints", "workspace")
 DEFAULT_MAX_STEPS = {"episodic": 100, "continuing": 5000}
 
 
@@ -64,10 +65,15 @@ class ArmEnv(gym.Env):
         q_{t+1} = q_t + beta * a_t + eps_t,    eps_t ~ N(0, noise_std^2 I)
 
     ## Observation Space
-    `Box(float32)` of shape `(3 * n_links,)`: `[cos q, sin q, (q_goal - q) / pi]`.
-    cos/sin lie in [-1, 1]; the goal offset lies in [-2, 2] (about [-1, 1] for most goals) since
-    both q and q_goal are in [-pi, pi]. cos/sin give the arm's pose (where the links are, hence
-    where the obstacles are) and the offset tells the policy which way and how far to move.
+    `observation="joints"` (default): `Box(float32)` of shape `(3 * n_links,)`,
+    `[cos q, sin q, (q_goal - q) / pi]`. cos/sin lie in [-1, 1]; the goal offset lies in
+    [-2, 2] since both q and q_goal are in [-pi, pi]. cos/sin give the arm's pose (where the
+    links are, hence where the obstacles are) and the offset tells the policy which way and how
+    far to move.
+    `observation="workspace"`: shape `(8 * n_links,)`, the same followed by `q / pi` (which side
+    of the joint stop at +-pi the arm is on: cos/sin alone put -pi + e next to pi - e) and the
+    workspace positions of the link ends, `(x, y) / reach` for each link of the current pose and
+    of the goal pose, so that a network sees where the links are relative to the obstacles.
 
     ## Rewards
     * Goal reached, `||q_{t+1} - q_goal||_2 <= beta` (Euclidean norm in joint space, radians;
@@ -79,10 +85,10 @@ class ArmEnv(gym.Env):
 
     ## Starting State
     q_0 is uniform over the collision-free joint space [-pi, pi]^n_links (rejection sampling with
-    pymunk). q_goal is uniform over the collision-free configurations whose Euclidean joint-space
-    distance from the current q lies in [4 * beta, max_goal_distance]: never trivially close, never
-    the whole joint range away. Continuing mode draws each new goal the same way from the arrival
-    pose.
+    pymunk). q_goal is uniform over the collision-free configurations at least 4 * beta from the
+    current q (Euclidean, joint space): anywhere in the free joint space, as the paper draws them,
+    but never trivially close; `max_goal_distance` bounds the distance too. Continuing mode draws
+    each new goal the same way from the arrival pose.
     All randomness (start, goals, noise, goal reward) comes from `self.np_random`; the same seed
     gives the same trajectory for the same actions.
 
@@ -100,8 +106,8 @@ class ArmEnv(gym.Env):
 
     ## Arguments
     `ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
-    max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=1.0,
-    render_mode=None)`
+    max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=None,
+    observation="joints", render_mode=None)`
 
     * `mode="episodic"`: "episodic" or "continuing" (see above).
     * `n_links=2`: two links make the smallest arm whose joint space has real detours around
@@ -125,9 +131,11 @@ class ArmEnv(gym.Env):
       reachable). None when `n_links == 1`: any obstacle within a single link's reach cuts its
       1-D joint range in two and leaves goals unreachable. Otherwise a sequence of
       `("circle", x, y, r)` and `("box", x_min, y_min, x_max, y_max)`; `()` for none.
-    * `max_goal_distance=1.0` rad (`None`: unbounded, goals anywhere in joint space): the paper
-      only says goals are random; nearby goals let the sparse reward be learned and give the
-      continuing task short paths.
+    * `max_goal_distance=None`: goals anywhere in the free joint space, the paper's random goals
+      (a straight joint-space path then meets an obstacle about half the time, so the task
+      needs planning). A number (rad, > 4 * beta) keeps goals that near: the earlier default
+      1.0 made a straight path collide in about 4% of paths.
+    * `observation="joints"`: or "workspace" (see Observation Space).
     * `render_mode=None`: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     ## Info
@@ -147,10 +155,10 @@ class ArmEnv(gym.Env):
     _steps_beyond_end = None
 
     # departs from section 5.2: noise_std=0.03 rad, where the paper's eps ~ N(0, 1) (1 rad)
-    # dwarfs beta; and max_goal_distance=1.0 rad, where the paper draws goals anywhere
+    # dwarfs beta
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
-                 obstacles=None, max_goal_distance=1.0, render_mode=None):
+                 obstacles=None, max_goal_distance=None, observation="joints", render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         _require(_is_int(n_links) and n_links >= 1, "n_links must be an integer >= 1", n_links)
@@ -165,6 +173,8 @@ class ArmEnv(gym.Env):
         _require(_is_int(max_episode_steps) and max_episode_steps >= 0,
                  "max_episode_steps must be None (the mode's default), 0 (no time limit of the "
                  "env's own) or an integer >= 1", max_episode_steps)
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         n_links = int(n_links)
@@ -196,7 +206,11 @@ class ArmEnv(gym.Env):
         # departs from section 5.2: actions in [-1, 1], where the paper writes (0, 1), with which
         # q_{t+1} = q_t + beta a_t + eps_t could only move the joints up
         self.action_space = spaces.Box(-1.0, 1.0, (n_links,), np.float32)
-        high = np.concatenate([np.ones(2 * n_links), np.full(n_links, 2.0)]).astype(np.float32)
+        self.observation = observation
+        high = [1.0] * (2 * n_links) + [2.0] * n_links  # cos q, sin q, the goal offset
+        if observation == "workspace":
+            high += [1.0] * n_links + [1.0] * (4 * n_links)  # q / pi, the link ends (x, y)
+        high = np.array(high, dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
 
         # pymunk world, built once: steps only move the kinematic link bodies.
@@ -308,8 +322,27 @@ class ArmEnv(gym.Env):
         # departs from section 5.2: the state is q_t alone in the paper; the observation adds
         # the goal, drawn anew each episode, which a policy must see to know where to go
         q = self._q
-        return np.array([math.cos(x) for x in q] + [math.sin(x) for x in q]
-                        + [(g - x) / math.pi for g, x in zip(self._q_goal, q)], dtype=np.float32)
+        features = [math.cos(x) for x in q] + [math.sin(x) for x in q]
+        features += [(g - x) / math.pi for g, x in zip(self._q_goal, q)]
+        if self.observation == "workspace":
+            features += [x / math.pi for x in q]
+            features += self.link_ends(q)
+            features += self.link_ends(self._q_goal)
+        return np.array(features, dtype=np.float32)
+
+    def link_ends(self, q):
+        """[x1, y1, x2, y2, ...]: where each link of configuration q ends, divided by the reach."""
+        reach = sum(self.link_lengths)
+        x = 0.0
+        y = 0.0
+        angle = 0.0
+        ends = []
+        for qi, length in zip(q, self.link_lengths):
+            angle += qi
+            x += length * math.cos(angle)
+            y += length * math.sin(angle)
+            ends += [x / reach, y / reach]
+        return ends
 
     # ---------------------------------------------------------------- gymnasium API
     def reset(self, *, seed=None, options=None):

@@ -49,6 +49,9 @@ class Args:
     policy_lr: float = arg(3e-4, "Adam learning rate of the policy")
     q_lr: float = arg(1e-3, "Adam learning rate of the V and Q nets")
     alpha: float = arg(0.005, "entropy weight (a constant, as in the paper)")
+    autotune_alpha: bool = arg(False, "tune alpha toward an entropy of -dim(A) (Haarnoja et al. "
+                                      "2019; not in the paper), starting from --alpha")
+    gradient_steps: int = arg(1, "gradient steps per env step after learning starts")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. "
                              "2018; not in the paper)")
     tau: float = arg(0.005, "Polyak rate of the target V nets (not in the paper)")
@@ -57,15 +60,17 @@ class Args:
     c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
     adapt_every: int = arg(100, "gradient steps per adaptation interval, the paper's 'epoch' "
                                 "(Eq. 12, 23; a row of updates.csv)")
-    max_episode_steps: int | None = arg(None, "time limit per episode (None: the env's)")
+    max_episode_steps: int | None = arg(None, "time limit of a training episode, bootstrapped at "
+                                              "the cut (None: the env's); evaluation episodes "
+                                              "keep --eval-max-steps")
     env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see "
                                 "arm_env.ArmEnv)")
     eval_every: int = arg(5_000, "env steps between greedy evaluations, and one at the end "
                                  "(0: none)")
     eval_episodes: int = arg(10, "episodes per evaluation (the paper's 10 test episodes), "
                                  "seeded apart from training")
-    eval_max_steps: int = arg(1_000, "cap on an evaluation episode's length (or the env's time "
-                                     "limit, if shorter)")
+    eval_max_steps: int = arg(1_000, "cap on an evaluation episode's length (or the env id's "
+                                     "own time limit, if shorter)")
     runs_root: str = arg("runs", "folder of the run folders")
     run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
@@ -77,6 +82,7 @@ class Args:
 
 
 POSITIVE = ("total_steps", "learning_starts", "buffer_size", "batch_size", "adapt_every",
+            "gradient_steps",
             "max_episode_steps", "torch_threads", "policy_lr", "q_lr", "c", "checkpoint_minutes",
             "eval_episodes", "eval_max_steps")
 
@@ -107,6 +113,8 @@ def check_args(args):
                         f"{args.buffer_size}")
     if not (args.alpha >= 0 and 0 <= args.eval_every < math.inf and 0 < args.tau <= 1):
         raise UserError("need --alpha >= 0, --eval-every >= 0 and 0 < --tau <= 1")
+    if args.autotune_alpha and not args.alpha > 0:
+        raise UserError("--autotune-alpha tunes log alpha, so it needs a starting --alpha > 0")
     if not 0 < args.gamma1_init <= args.gamma2_init < 1:
         raise UserError("need 0 < --gamma1-init <= --gamma2-init < 1")
     if args.device not in ("cpu", "cuda"):
@@ -252,6 +260,19 @@ class Actor(nn.Module):
         return action[0].cpu().numpy()
 
 
+class Temperature(nn.Module):
+    """log alpha, tuned with --autotune-alpha so that the policy's entropy nears -dim(A)."""
+
+    def __init__(self, alpha, n_act):
+        super().__init__()
+        self.log_alpha = nn.Parameter(torch.tensor(math.log(max(alpha, 1e-8))))
+        self.target_entropy = -float(n_act)
+
+    def loss(self, logp_pi):
+        """Haarnoja et al. 2019: alpha up while the entropy -log pi is below its target."""
+        return -(self.log_alpha * (logp_pi.detach() + self.target_entropy)).mean()
+
+
 # ---- the env -----------------------------------------------------------------------------------
 def make_env(args, render_mode=None):
     """The env of --env-id, made with --max-episode-steps and --env-kwargs when given."""
@@ -337,12 +358,13 @@ def arm_columns(goal_reached, info):
 
 def evaluate(actor, args):
     """evals.csv's rows of --eval-episodes greedy episodes (the tanh of the mean action),
-    episode k in a fresh env seeded seed + EVAL_SEED + k, each cut at --eval-max-steps (or a
-    shorter time limit). Draws none of training's random numbers."""
+    episode k in a fresh env seeded seed + EVAL_SEED + k, each cut at --eval-max-steps or the env
+    id's own time limit, whichever is shorter (not at --max-episode-steps, training's limit).
+    Draws none of training's random numbers."""
     limit = args.eval_max_steps
-    for other_limit in (args.max_episode_steps, gym.spec(args.env_id).max_episode_steps):
-        if other_limit:
-            limit = min(limit, other_limit)
+    env_limit = gym.spec(args.env_id).max_episode_steps
+    if env_limit:
+        limit = min(limit, env_limit)
     env = make_env(dataclasses.replace(args, max_episode_steps=limit))
     rows = []
     for k in range(args.eval_episodes):
@@ -423,10 +445,14 @@ def train(args):
     groups = [{"params": actor.parameters(), "lr": args.policy_lr},
               {"params": [*qf.parameters(), *vf.parameters()], "lr": args.q_lr}]
     optimizer = torch.optim.Adam(groups, fused=True)
+    temperature = Temperature(args.alpha, n_act).to(args.device)  # used with --autotune-alpha
+    temperature_optimizer = torch.optim.Adam(temperature.parameters(), lr=args.policy_lr)
+    nets["temperature"] = temperature
 
     # A2 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99
     if run.resuming:
-        state = run.load_checkpoint(optimizer=optimizer, **nets)
+        state = run.load_checkpoint(optimizer=optimizer,
+                                    temperature_optimizer=temperature_optimizer, **nets)
         env.close()
         env = run.saved_env()  # mid-episode, its RNG too
     else:
@@ -471,8 +497,14 @@ def train(args):
                 state.episode_goal = False
                 state.obs = env.reset()[0]
 
+            gradient_steps = 0
             if step > args.learning_starts:
+                gradient_steps = args.gradient_steps
+            for _gradient_step in range(gradient_steps):
                 state.update += 1
+                alpha = args.alpha  # the paper's constant alpha, or its tuned value
+                if args.autotune_alpha:
+                    alpha = temperature.log_alpha.exp().item()
                 k = 1  # critic sets still training: 2 while adapting
                 if state.adapting:
                     k = 2
@@ -517,7 +549,7 @@ def train(args):
                     with torch.no_grad():
                         logp_batch = actor.log_prob(mean, log_std, action=b_act)
                         q_batch = q.min(1).values  # departs from Eq. 22: the smaller twin Q
-                        adv_means = (q_batch - args.alpha * logp_batch - v).mean(1).tolist()
+                        adv_means = (q_batch - alpha * logp_batch - v).mean(1).tolist()
                     sigma = correction(state.delta_prev, delta)  # Eq. 13
                     state.delta_prev = delta
                     if mode == "increasing":  # Eq. 23, every epoch
@@ -530,15 +562,20 @@ def train(args):
 
                 # ---- A2 lines 13-15: one gradient step of Q_theta_i, pi_phi and V_psi_i ----
                 q_target = soft_q_target(b_reward, b_terminated, v_next, gammas)  # Eq. 20
-                v_target = (q_pi - args.alpha * logp_pi).detach()  # Eq. 19, a ~ pi
+                v_target = (q_pi - alpha * logp_pi).detach()  # Eq. 19, a ~ pi
                 q_loss = 0.5 * (q - q_target[:, None]).pow(2).mean((1, 2))  # Eq. 20, per set
                 v_loss = 0.5 * (v - v_target).pow(2).mean(1)  # Eq. 19, per set
                 # departs from Eq. 21: alpha weighs log pi, as in Eq. 19 and 22 (the paper's
                 # Eq. 21 drops it); Q_theta_1 only: the policy follows gamma1
-                policy_loss = (args.alpha * logp_pi - q_pi[0]).mean()
+                policy_loss = (alpha * logp_pi - q_pi[0]).mean()
                 optimizer.zero_grad(set_to_none=True)
                 (q_loss.sum() + v_loss.sum() + policy_loss).backward()
                 optimizer.step()
+                if args.autotune_alpha:
+                    # departs from Eq. 19: alpha is tuned, where the paper keeps it constant
+                    temperature_optimizer.zero_grad(set_to_none=True)
+                    temperature.loss(logp_pi).backward()
+                    temperature_optimizer.step()
                 with torch.no_grad():  # the Polyak copy follows V_psi_i
                     for target_param, param in zip(vf_target.parameters(), vf.parameters()):
                         target_param.lerp_(param, args.tau)
@@ -575,7 +612,8 @@ def train(args):
             if run.checkpoint_due(finished):
                 state.wall_time = clock.wall()
                 state.cpu_time = clock.cpu()
-                run.save_checkpoint(state, env, optimizer=optimizer, **nets)
+                run.save_checkpoint(state, env, optimizer=optimizer,
+                                    temperature_optimizer=temperature_optimizer, **nets)
     bar.close()
     env.close()
     return run.finish(state, last_eval)

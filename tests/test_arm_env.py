@@ -51,7 +51,7 @@ def test_spaces_and_observation_layout():
 
 
 def test_reset_start_and_goal_collision_free_and_apart():
-    env = ArmEnv()
+    env = ArmEnv(max_goal_distance=1.0)  # near goals, the earlier default
     for seed in range(50):
         env.reset(seed=seed)
         assert not env.collides(env.q) and not env.collides(env.q_goal)
@@ -422,13 +422,36 @@ def test_bad_state_raises():
         env.q_goal = [np.nan, 0.0]
 
 
-def test_unbounded_goal_distance():
-    env = ArmEnv(max_goal_distance=None)
+def test_unbounded_goal_distance_is_the_default():
+    """The paper's random goals: anywhere in the free joint space, both modes, both ids."""
+    assert ArmEnv().max_goal_distance == math.inf
+    for env_id in ("PlanarArm-v0", "PlanarArmContinuing-v0"):
+        assert gym.make(env_id).unwrapped.max_goal_distance == math.inf
+    env = ArmEnv()
     dists = []
     for seed in range(200):
         env.reset(seed=seed)
         dists.append(np.linalg.norm(env.q_goal - env.q))
     assert min(dists) >= 4 * env.beta and max(dists) > 3.0  # goals anywhere in joint space
+
+
+def test_workspace_observation():
+    """observation="workspace": the joints observation, then q / pi and the link ends of the pose
+    and of the goal pose (x, y over the reach), checked by forward kinematics."""
+    env = ArmEnv(observation="workspace")
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == (16,) and env.observation_space.contains(obs)
+    q, g = env.q, env.q_goal
+    joints = np.concatenate([np.cos(q), np.sin(q), (g - q) / np.pi])
+    np.testing.assert_allclose(obs[:6], joints, atol=1e-6)
+    np.testing.assert_allclose(obs[6:8], q / np.pi, atol=1e-6)
+    for offset, pose in ((8, q), (12, g)):
+        elbow = np.array([np.cos(pose[0]), np.sin(pose[0])])  # links of 1.0 each, reach 2.0
+        tip = elbow + np.array([np.cos(pose[0] + pose[1]), np.sin(pose[0] + pose[1])])
+        np.testing.assert_allclose(obs[offset:offset + 4], np.concatenate([elbow, tip]) / 2.0,
+                                   atol=1e-6)
+    with pytest.raises(ValueError, match="observation"):
+        ArmEnv(observation="pixels")
 
 
 def test_three_links_and_one_link_run():

@@ -31,6 +31,9 @@ TINY = ["--learning-starts", "500", "--adapt-every", "25", "--hidden", "32,32", 
 # a large step size c makes gamma1 and gamma2 meet within the tiny budget; 2 greedy episodes every 250 steps
 ADAPTIVE = ["--gamma", "adaptive", "--seed", "3", "--env-id", "PlanarArm-v0", "--c", "0.1", *TINY,
             "--eval-every", "250", "--eval-episodes", "2"]
+# the learning checks run on the near goals that today's default learner was tuned on (the arm's
+# default is now the paper's goals anywhere, which it does not yet learn: figures/arm_search.md)
+NEAR_GOALS = ["--env-kwargs", '{"max_goal_distance": 1.0}']
 FINAL_KEYS = {"total_steps", "updates", "gamma1", "gamma2", "met_update", "met_step", "wall_time_s"}
 
 
@@ -729,7 +732,7 @@ def learning_summary(run_dir):
 @pytest.mark.slow
 def test_fixed_098_learns_the_episodic_arm(tmp_path):
     p = run("--gamma", "0.98", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-progress", "--run-dir",
-            str(tmp_path / "f"), timeout=4 * 3600)
+            str(tmp_path / "f"), *NEAR_GOALS, timeout=4 * 3600)
     assert p.returncode == 0, p.stderr
     final, success = learning_summary(tmp_path / "f")
     assert final["total_steps"] == 60_000 and success >= 0.8, (final, success)
@@ -738,9 +741,37 @@ def test_fixed_098_learns_the_episodic_arm(tmp_path):
 @pytest.mark.slow
 def test_adaptive_meets_on_the_episodic_arm(tmp_path):
     p = run("--gamma", "adaptive", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-progress", "--run-dir",
-            str(tmp_path / "a"), timeout=4 * 3600)
+            str(tmp_path / "a"), *NEAR_GOALS, timeout=4 * 3600)
     assert p.returncode == 0, p.stderr
     final = json.loads((tmp_path / "a" / "final.json").read_text())
     ups = rows(tmp_path / "a" / "updates.csv")
     assert final["met_step"] is not None and 0.5 < final["gamma1"] == final["gamma2"] < 0.99, final
     assert all(float(r["gamma1"]) <= float(r["gamma2"]) for r in ups)
+
+
+# ---- options of the arm-learner search --------------------------------------------------------
+def test_gradient_steps_per_env_step(tmp_path):
+    """--gradient-steps 3: three gradient steps (updates) per env step after learning starts, and
+    updates.csv's rows every --adapt-every of them."""
+    final = tiny_sac(tmp_path / "run", gradient_steps=3)
+    assert final["updates"] == 3 * (150 - 100)
+    assert [int(r["update"]) for r in rows(tmp_path / "run" / "updates.csv")] == list(range(25, 151, 25))
+
+
+def test_autotune_alpha_moves_alpha_and_the_default_keeps_it(tmp_path):
+    tiny_sac(tmp_path / "tuned", autotune_alpha=True, alpha=0.1)
+    tiny_sac(tmp_path / "fixed", alpha=0.1)
+    tuned, fixed = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False) for d in ("tuned", "fixed"))
+    assert fixed["temperature"]["log_alpha"].item() == pytest.approx(math.log(0.1))
+    assert tuned["temperature"]["log_alpha"].item() != pytest.approx(math.log(0.1), abs=1e-4)
+    assert "temperature_optimizer" in tuned
+
+
+def test_evaluation_episodes_are_not_cut_at_the_training_time_limit(tmp_path):
+    """--max-episode-steps is training's limit (bootstrapped); evaluation episodes run to
+    --eval-max-steps (here 50 on the continuing arm)."""
+    tiny_sac(tmp_path / "run", env_id="PlanarArmContinuing-v0", max_episode_steps=20, eval_every=150,
+             eval_episodes=3, eval_max_steps=50)
+    assert max(int(r["length"]) for r in rows(tmp_path / "run" / "episodes.csv")) <= 20
+    evals = rows(tmp_path / "run" / "evals.csv")
+    assert any(int(r["length"]) > 20 for r in evals) and max(int(r["length"]) for r in evals) <= 50
