@@ -48,6 +48,15 @@ from tqdm import tqdm
 import compact  # this folder: the compact logs of long runs
 
 ROOT = Path(__file__).resolve().parents[1]
+WORKSPACE = ["--env-kwargs", '{"observation": "workspace"}']
+# candidates of the arm-learner search: what differs from sac_adg.py's defaults (base: nothing)
+ARM_CANDIDATES = {
+    "base": [],
+    "ws256auto": [*WORKSPACE, "--hidden", "256,256", "--batch-size", "256", "--autotune-alpha"],
+    "ws": WORKSPACE,
+    "auto": ["--autotune-alpha"],
+    "utd2": ["--gradient-steps", "2"],
+}
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
 # grids left.
@@ -85,6 +94,15 @@ GRIDS = {
                                                     '{"max_goal_distance": null}']}),
     "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                  total_steps=300_000, gammas=["adaptive", "0.75", "0.99"]),
+    # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
+    # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
+    "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                                gammas=["0.98"], variants=ARM_CANDIDATES,
+                                args=["--eval-every", "10000", "--eval-episodes", "50"]),
+    "search_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                  total_steps=300_000, gammas=["0.75"], variants=ARM_CANDIDATES,
+                                  args=["--eval-every", "25000", "--eval-episodes", "10",
+                                        "--eval-max-steps", "5000"]),
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
