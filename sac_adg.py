@@ -444,15 +444,17 @@ def train(args):
     # detached), so one backward pass of their sum is SAC's simultaneous update
     groups = [{"params": actor.parameters(), "lr": args.policy_lr},
               {"params": [*qf.parameters(), *vf.parameters()], "lr": args.q_lr}]
-    optimizer = torch.optim.Adam(groups, fused=True)
-    temperature = Temperature(args.alpha, n_act).to(args.device)  # used with --autotune-alpha
-    temperature_optimizer = torch.optim.Adam(temperature.parameters(), lr=args.policy_lr)
-    nets["temperature"] = temperature
+    optimizers = {"optimizer": torch.optim.Adam(groups, fused=True)}
+    optimizer = optimizers["optimizer"]
+    if args.autotune_alpha:
+        temperature = Temperature(args.alpha, n_act).to(args.device)
+        nets["temperature"] = temperature
+        optimizers["temperature_optimizer"] = torch.optim.Adam(temperature.parameters(),
+                                                               lr=args.policy_lr)
 
     # A2 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99
     if run.resuming:
-        state = run.load_checkpoint(optimizer=optimizer,
-                                    temperature_optimizer=temperature_optimizer, **nets)
+        state = run.load_checkpoint(**optimizers, **nets)
         env.close()
         env = run.saved_env()  # mid-episode, its RNG too
     else:
@@ -573,9 +575,9 @@ def train(args):
                 optimizer.step()
                 if args.autotune_alpha:
                     # departs from Eq. 19: alpha is tuned, where the paper keeps it constant
-                    temperature_optimizer.zero_grad(set_to_none=True)
+                    optimizers["temperature_optimizer"].zero_grad(set_to_none=True)
                     temperature.loss(logp_pi).backward()
-                    temperature_optimizer.step()
+                    optimizers["temperature_optimizer"].step()
                 with torch.no_grad():  # the Polyak copy follows V_psi_i
                     for target_param, param in zip(vf_target.parameters(), vf.parameters()):
                         target_param.lerp_(param, args.tau)
@@ -612,8 +614,7 @@ def train(args):
             if run.checkpoint_due(finished):
                 state.wall_time = clock.wall()
                 state.cpu_time = clock.cpu()
-                run.save_checkpoint(state, env, optimizer=optimizer,
-                                    temperature_optimizer=temperature_optimizer, **nets)
+                run.save_checkpoint(state, env, **optimizers, **nets)
     bar.close()
     env.close()
     return run.finish(state, last_eval)

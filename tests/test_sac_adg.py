@@ -762,7 +762,7 @@ def test_autotune_alpha_moves_alpha_and_the_default_keeps_it(tmp_path):
     tiny_sac(tmp_path / "tuned", autotune_alpha=True, alpha=0.1)
     tiny_sac(tmp_path / "fixed", alpha=0.1)
     tuned, fixed = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False) for d in ("tuned", "fixed"))
-    assert fixed["temperature"]["log_alpha"].item() == pytest.approx(math.log(0.1))
+    assert "temperature" not in fixed and "temperature_optimizer" not in fixed
     assert tuned["temperature"]["log_alpha"].item() != pytest.approx(math.log(0.1), abs=1e-4)
     assert "temperature_optimizer" in tuned
 
