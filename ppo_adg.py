@@ -460,6 +460,10 @@ def train(args):
     obs_shape = envs.single_observation_space.shape
     n_actions = envs.single_action_space.n
 
+    # A1 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99 (a resumed run: its
+    # checkpoint's, below)
+    gamma1, gamma2 = initial_discounts(mode, args)
+
     # A1 line 2: the network parameters phi (actor), psi_1 and psi_2 (critics; psi_2 to adapt)
     actor = make_net(args, obs_shape, n_actions).to(args.device)
     critic1 = make_net(args, obs_shape, 1).to(args.device)
@@ -471,11 +475,10 @@ def train(args):
     parameters = [p for net in nets.values() for p in net.parameters()]
     optimizer = torch.optim.Adam(parameters, lr=args.lr, eps=1e-5, fused=True)
 
-    # A1 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99
+    # the loop's state: new, or the checkpoint's
     if run.resuming:
         state = run.load_checkpoint(optimizer=optimizer, **nets)
     else:
-        gamma1, gamma2 = initial_discounts(mode, args)
         state = LoopState(gamma1=gamma1, gamma2=gamma2, adapting=mode == "adaptive",
                           np_rng=np.random.default_rng(args.seed),
                           next_obs=envs.reset(seed=args.seed)[0], episode=np.zeros((N, 3)))

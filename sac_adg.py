@@ -432,6 +432,10 @@ def train(args):
     if args.twin_q:
         n_q = 2
 
+    # A2 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99 (a resumed run: its
+    # checkpoint's, below)
+    gamma1, gamma2 = initial_discounts(mode, args)
+
     # A2 line 2: the network parameters phi (policy), psi_i (V nets) and theta_i (Q nets)
     actor = Actor(n_obs, n_act, hidden, low, high).to(args.device)
     qf = Critics(n_sets * n_q, n_obs + n_act, hidden).to(args.device)  # Q_theta_i, n_q per set
@@ -452,13 +456,12 @@ def train(args):
         optimizers["temperature_optimizer"] = torch.optim.Adam(temperature.parameters(),
                                                                lr=args.policy_lr)
 
-    # A2 line 1: the discount factors gamma1 = 0.5 and gamma2 = 0.99
+    # the loop's state: new, or the checkpoint's
     if run.resuming:
         state = run.load_checkpoint(**optimizers, **nets)
         env.close()
         env = run.saved_env()  # mid-episode, its RNG too
     else:
-        gamma1, gamma2 = initial_discounts(mode, args)
         row_size = 2 * n_obs + n_act + 2
         state = LoopState(gamma1=gamma1, gamma2=gamma2, adapting=mode == "adaptive",
                           np_rng=np.random.default_rng(args.seed),
