@@ -1,0 +1,177 @@
+"""The search for an arm learner that plans around obstacles (issue 25): its table and curves.
+
+    python figures/arm_search.py [--data figures/data] [--out figures]
+
+Reads the committed runs of the two search grids (figures/data/search_arm_episodic/ and
+search_arm_continuing/, made by `grid.py search_arm_episodic` and collected), one folder per
+candidate and seed, and the reference controllers' rows on the same evaluation episodes
+(figures/references.py). Writes `arm_search.md` (the table) and `fig_arm_search.png` (greedy
+score against core-minutes of training for every candidate, with the straight-line floor and the
+planner's ceiling). The score of an evaluation is the success ratio (episodic) or the paths per
+episode (continuing) of its greedy episodes; core-minutes are evals.csv's train_cpu_s.
+"""
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import grid  # noqa: E402  (this folder: the candidates' flags)
+import references  # noqa: E402  (this folder: the reference controllers' logs)
+
+HERE = Path(__file__).resolve().parent
+TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm, γ = 0.98"),
+         "search_arm_continuing": ("paths", "paths per episode (greedy)",
+                                   "continuing arm, γ = 0.75")}
+MARKS = (15, 60)  # core-minutes at which the table reads each run
+BASELINE = "base"  # sac_adg.py's defaults: its cost per env step is 1x
+
+
+def read_evals(run):
+    """[(step, core-minutes, score)] of a run's evaluations, score as TASKS measures it."""
+    by_step = {}
+    with open(run / "evals.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            by_step.setdefault(int(row["global_step"]), []).append(row)
+    return by_step
+
+
+def load(folder, measure):
+    """{candidate: {seed: [(step, core-minutes, score)]}} of a search grid's runs."""
+    runs = {}
+    if not Path(folder).is_dir():
+        return runs
+    for run in sorted(Path(folder).iterdir()):
+        if "__s" not in run.name or not (run / "evals.csv").exists():
+            continue
+        name, seed = run.name.rsplit("__s", 1)
+        candidate = name.split("__")[-1]
+        evals = []
+        for step, rows in sorted(read_evals(run).items()):
+            minutes = max(float(row["train_cpu_s"]) for row in rows) / 60
+            score = float(np.mean([float(row[measure]) for row in rows]))
+            evals.append((step, minutes, score))
+        runs.setdefault(candidate, {})[int(seed)] = evals
+    return runs
+
+
+def floor_and_ceiling(folder, measure):
+    """{controller: {seed: score}} of the reference controllers on the runs' eval episodes."""
+    scores = {}
+    for controller in ("straight_line", "grid_planner"):
+        by_seed = references.read_rows(folder, controller)
+        scores[controller] = {seed: float(np.mean([float(r[measure]) for r in rows]))
+                              for seed, rows in by_seed.items()}
+    return scores
+
+
+def at_minutes(evals, minutes):
+    """The score of the last evaluation at most `minutes` core-minutes in, or None if the run
+    stopped more than 10% short of that."""
+    before = [e for e in evals if e[1] <= minutes]
+    if not before or evals[-1][1] < 0.9 * minutes:
+        return None
+    return before[-1][2]
+
+
+def took_off(evals, floor):
+    """(step, core-minutes) of the first evaluation at or above the straight-line floor."""
+    for step, minutes, score in evals:
+        if floor is not None and score >= floor:
+            return step, minutes
+    return None
+
+
+def cost_per_step(evals):
+    """Training CPU seconds per env step, from the last evaluation."""
+    step, minutes, _ = evals[-1]
+    return 60 * minutes / step
+
+
+def fmt(value, digits=2):
+    if value is None:
+        return "–"
+    return f"{value:.{digits}f}"
+
+
+def table(task, runs, refs):
+    measure_name = TASKS[task][1]
+    lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
+             "| candidate | differs from today's defaults | cost per step | seed | at 15 "
+             "core-min | at 60 core-min | last (steps, core-min) | took off (step, core-min) |",
+             "|---|---|---|---|---|---|---|---|"]
+    base_costs = [cost_per_step(e) for e in runs.get(BASELINE, {}).values()]
+    for candidate in [c for c in grid.ARM_CANDIDATES if c in runs]:
+        flags = " ".join(grid.ARM_CANDIDATES[candidate]) or "nothing"
+        costs = [cost_per_step(e) for e in runs[candidate].values()]
+        relative = "–"
+        if base_costs:
+            relative = f"{np.mean(costs) / np.mean(base_costs):.2f}×"
+        for seed, evals in sorted(runs[candidate].items()):
+            step, minutes, score = evals[-1]
+            off = took_off(evals, refs["straight_line"].get(seed))
+            off_text = "not yet"
+            if off:
+                off_text = f"{off[0]:,}, {off[1]:.0f}"
+            lines.append(f"| {candidate} | `{flags}` | {relative} | {seed} | "
+                         f"{fmt(at_minutes(evals, MARKS[0]))} | {fmt(at_minutes(evals, MARKS[1]))}"
+                         f" | {score:.2f} ({step:,}, {minutes:.0f}) | {off_text} |")
+    for controller, label in (("straight_line", "straight line (floor)"),
+                              ("grid_planner", "grid planner (ceiling)")):
+        for seed, score in sorted(refs[controller].items()):
+            lines.append(f"| {label} | no learning | – | {seed} | | | {score:.2f} | |")
+    return lines
+
+
+def figure(data, out):
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(12, 4.2))
+    colours = dict(zip(grid.ARM_CANDIDATES, plt.get_cmap("tab10").colors))
+    for ax, (task, (measure, ylabel, title)) in zip(axes, TASKS.items()):
+        runs, refs = data[task]
+        for candidate, by_seed in runs.items():
+            for seed, evals in sorted(by_seed.items()):
+                ax.plot([e[1] for e in evals], [e[2] for e in evals], color=colours[candidate],
+                        linestyle=("-", "--", ":")[(seed - 1) % 3],
+                        label=f"{candidate} s{seed}")
+        for controller, style in (("straight_line", "k:"), ("grid_planner", "k--")):
+            if refs[controller]:
+                ax.axhline(np.mean(list(refs[controller].values())), color="k",
+                           linestyle=style[1:], linewidth=1,
+                           label=controller.replace("_", " ") + " (mean over seeds)")
+        ax.set_title(title)
+        ax.set_xlabel("core-minutes of training")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=7)
+    fig.suptitle("Arm-learner search: greedy evaluations against training CPU, goals anywhere")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="the committed logs")
+    parser.add_argument("--out", type=Path, default=HERE, help="where the table and figure go")
+    options = parser.parse_args(argv)
+    data = {}
+    lines = ["# The arm-learner search (issue 25)", "",
+             "Made by `python figures/arm_search.py` from `figures/data/search_arm_*`. Scores are "
+             "the mean over one evaluation's greedy episodes; the reference rows play the same "
+             "episodes (figures/references.py).", ""]
+    for task, (measure, _, _) in TASKS.items():
+        runs = load(options.data / task, measure)
+        refs = floor_and_ceiling(options.data / task, measure)
+        data[task] = (runs, refs)
+        lines += table(task, runs, refs) + [""]
+    (options.out / "arm_search.md").write_text("\n".join(lines))
+    figure(data, options.out / "fig_arm_search.png")
+    print(f"arm search: {options.out / 'arm_search.md'}, {options.out / 'fig_arm_search.png'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+"""figures/arm_search.py on made-up search logs, and figures/references.py's reading of old runs."""
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
+import arm_search  # noqa: E402
+import references  # noqa: E402
+import sac_adg  # noqa: E402
+
+EVAL_COLUMNS = ["global_step", "episode", "episode_return", "goal_reached", "collision", "paths",
+                "length", "capped", "train_cpu_s"]
+
+
+def fake_run(folder, successes, seconds_per_eval):
+    """A run with one evaluation of 4 episodes every 10k steps: successes[i] of them reach the goal."""
+    folder.mkdir(parents=True)
+    with open(folder / "evals.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(EVAL_COLUMNS)
+        for i, k in enumerate(successes):
+            for episode in range(4):
+                goal = int(episode < k)
+                writer.writerow([10_000 * (i + 1), episode, 2 * goal, goal, 1 - goal, goal, 50, False,
+                                 seconds_per_eval * (i + 1)])
+
+
+def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
+    task = tmp_path / "search_arm_episodic"
+    fake_run(task / "PlanarArm-v0__fixed0.98__base__s1", [0, 1, 2, 2, 2, 2, 2, 2], 300)  # 5 min each
+    fake_run(task / "PlanarArm-v0__fixed0.98__utd2__s1", [0, 2, 4, 4], 600)  # twice the cost
+    for controller, k in (("straight_line", 2), ("grid_planner", 4)):
+        references.write_rows(task / "references" / f"{controller}__s1.csv",
+                              [[e, 2 * (e < k), int(e < k), int(e >= k), int(e < k), 50, False]
+                               for e in range(4)])
+    runs = arm_search.load(task, "goal_reached")
+    refs = arm_search.floor_and_ceiling(task, "goal_reached")
+    assert refs == {"straight_line": {1: 0.5}, "grid_planner": {1: 1.0}}
+    assert arm_search.at_minutes(runs["base"][1], 15) == 0.5  # the evaluation at 15 core-min
+    assert arm_search.at_minutes(runs["base"][1], 60) is None  # the run stopped at 40
+    assert arm_search.took_off(runs["utd2"][1], 0.5) == (20_000, 20.0)
+    lines = arm_search.table("search_arm_episodic", runs, refs)
+    utd2 = next(line for line in lines if line.startswith("| utd2"))
+    assert "| 2.00× |" in utd2 and "| 20,000, 20 |" in utd2
+    assert any(line.startswith("| grid planner (ceiling)") and "| 1.00 |" in line for line in lines)
+
+
+def test_runs_before_the_paper_sampler_default_get_their_near_goals_back():
+    old = {**vars(sac_adg.Args()), "env_kwargs": "{}"}
+    del old["gradient_steps"], old["autotune_alpha"]
+    assert json.loads(references.run_args(old).env_kwargs) == {"max_goal_distance": 1.0}
+    new = vars(sac_adg.Args())
+    assert json.loads(references.run_args(new).env_kwargs) == {}
