@@ -22,7 +22,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import grid  # noqa: E402  (this folder: the candidates' flags)
-import references  # noqa: E402  (this folder: the reference controllers' logs)
 
 HERE = Path(__file__).resolve().parent
 TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm, γ = 0.98"),
@@ -63,10 +62,13 @@ def load(folder, measure):
 def floor_and_ceiling(folder, measure):
     """{controller: {seed: score}} of the reference controllers on the runs' eval episodes."""
     scores = {}
-    for controller in ("straight_line", "grid_planner"):
-        by_seed = references.read_rows(folder, controller)
-        scores[controller] = {seed: float(np.mean([float(r[measure]) for r in rows]))
-                              for seed, rows in by_seed.items()}
+    for controller in ("straight_line", "grid_planner"):  # figures/references.py's files
+        scores[controller] = {}
+        for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+            seed = int(path.stem.rsplit("__s", 1)[1])
+            scores[controller][seed] = float(np.mean([float(row[measure]) for row in rows]))
     return scores
 
 
@@ -146,7 +148,10 @@ def figure(data, out):
         ax.set_title(title)
         ax.set_xlabel("core-minutes of training")
         ax.set_ylabel(ylabel)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
     fig.suptitle("Arm-learner search: greedy evaluations against training CPU, goals anywhere")
     fig.tight_layout()
     fig.savefig(out, dpi=110)

@@ -8,6 +8,7 @@ figures/compact.py), evals.csv, final.json once finished, and process_cpu.csv wh
 import csv
 import gzip
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -126,6 +127,24 @@ def load_evals(folder, task, finished_only=False):
             setting, seed = run_setting(json.loads((run / "args.json").read_text()))
             evals.setdefault(setting, {})[seed] = found
     return evals
+
+
+REFERENCES = {"straight_line": "straight line (floor, no learning)",
+              "grid_planner": "grid planner (ceiling, no learning)"}
+
+
+def read_references(folder, task):
+    """{label: {seed: score}} of the arm's reference controllers on each seed's evaluation
+    episodes (figures/references.py writes them under <task folder>/references/); {} if none."""
+    found = {}
+    for controller, name in REFERENCES.items():
+        by_seed = {}
+        for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
+            rows = read_csv(path)
+            by_seed[int(path.stem.rsplit("__s", 1)[1])] = float(rows[EVAL_MEASURE[task]].mean())
+        if by_seed:
+            found[name] = by_seed
+    return found
 
 
 def timed_processes(run):

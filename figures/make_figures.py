@@ -17,7 +17,8 @@ names do not matter) and writes:
 - tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
   the coin-flip table, the order of the moves, the meeting point against c, and SAC's delta;
 - tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py);
-- pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py).
+- pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py);
+- arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py).
 A task with no runs is skipped with a note. DATA other than figures/data needs --out, so that the
 committed figures keep the committed logs' results.
 
@@ -34,9 +35,10 @@ from pathlib import Path
 
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
+import arm_search  # the arm-learner search's table and figure
 from claims import claims_table
 from logs import (COIN_FLIP_GROUPS, adaptive_groups, drawn_runs, final_gamma1, load_evals,
-                  load_task, non_training_share)
+                  load_task, non_training_share, read_references)
 from plots import coin_flip_figure, curve_figure, eval_figure, gamma_figure, move_order_figure
 from stats import TOOK_OFF, best_mean, coin_flip_groups, eval_scores, move_order_groups
 from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, eval_table,
@@ -74,12 +76,13 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     first = next((r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists()), None)
     run_args = json.loads((first / "args.json").read_text()) if first else {}
     episodes, cap = run_args.get("eval_episodes"), run_args.get("eval_max_steps")
+    references = read_references(folder, task)  # the arm's floor and ceiling (references.py)
     if evals:
         running = {setting: set(by_seed) - set(finished.get(setting, {}))
                    for setting, by_seed in evals.items()}
         drawn_evals, eval_counts = drawn_runs(evals, running)
         written.append(eval_figure(task, drawn_evals, out, counts=eval_counts, cap=cap,
-                                   took_off=took_off))
+                                   took_off=took_off, references=references))
     if episode_axis:
         written.append(curve_figure(task, drawn, out, episode_axis=True, counts=counts))
     written.append(gamma_figure(task, drawn, out))
@@ -89,7 +92,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
     text = training_table(task, drawn, finals, counts, critics)
     if finished:
-        text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap)
+        text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap, references)
         if took_off is not None:
             text += "\n" + take_off_table(finished, took_off)
     # the claims compare finished runs only
@@ -186,6 +189,7 @@ def main(argv=None):
     print(f"tables.md: {sections} sections")
     tetris_search.main(["--data", str(data / "tetris_search"), "--out", str(out)])
     pilot.main(["--data", str(data), "--out", str(out)])
+    arm_search.main(["--data", str(data), "--out", str(out)])
     if args.readme:
         try:
             readme = args.readme.read_text()

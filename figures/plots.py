@@ -102,7 +102,7 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
     return path
 
 
-def eval_figure(task, evals, out, counts, cap=None, took_off=None):
+def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=None):
     """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
     seeds bold where every seed has an evaluation at that step (all seeds of a setting share a
     budget). counts: the legend's seed count per setting, as drawn_runs gives it."""
@@ -118,6 +118,12 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None):
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
     ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0,
                label=f"eval score: last {EVAL_LAST:.0%} of steps")
+    for (name, by_seed), style in zip((references or {}).items(), (":", "-.")):
+        seeds = sorted(set().union(*evals.values()))  # the drawn seeds' evaluation episodes
+        values = [by_seed[seed] for seed in seeds if seed in by_seed]
+        if values:
+            ax.axhline(np.mean(values), color="k", lw=1, ls=style,
+                       label=f"{name}: {np.mean(values):.3g}")
     if took_off is not None:  # the take-off table's threshold
         ax.axhline(took_off, color="0.4", lw=0.8, ls="--",
                    label=f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g})")

@@ -92,10 +92,11 @@ def training_table(task, runs, finals, counts, critics):
     return "\n".join(lines) + "\n"
 
 
-def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None):
+def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, references=None):
     """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI
     half-width as a share of the mean (and the seeds that would bring it to 20% where it is more),
-    each seed; then adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
+    each seed; the reference controllers on the same episodes (references: {label: {seed:
+    score}}); then adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
     what = {"tetris": "greedy lines per game (the most probable placement",
             "arm_episodic": "success ratio of the deterministic policy (the tanh of the mean "
                             "action",
@@ -139,6 +140,14 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None):
         lines.append(f"| {label(setting)} ({seed_count(len(values))}) | {fmt_interval(values)} | "
                      f"{spread} | {started} | {'–' if rise is None else f'{rise:+.0%}'} | "
                      f"{per_seed(values)} |")
+    seeds = set()
+    for by_seed in evals.values():
+        seeds.update(by_seed)
+    for name, by_seed in (references or {}).items():  # on the finished runs' seeds
+        values = np.array([by_seed[seed] for seed in sorted(seeds) if seed in by_seed])
+        if len(values):
+            lines.append(f"| {name} ({seed_count(len(values))}) | {fmt_interval(values)} | – | "
+                         f"– | – | {per_seed(values)} |")
     fixed = [k for k in scores if k.startswith("fixed")]
     adaptive = next((k for k in ("adaptive", "adaptive_td") if k in scores), None)
     if (fixed and adaptive

@@ -552,3 +552,22 @@ def test_the_readme_tables_are_copies_of_the_committed_tables():
     assert tables.COPY.search(readme), "README.md has no copied tables"
     assert tables.sync_readme(readme, ROOT) == readme, (
         "README.md is behind figures/: run make_figures.py --readme")
+
+
+def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_path):
+    """figures/references.py's logs: one score per seed (the mean of the task's measure over the
+    seed's evaluation episodes), read for the finished runs' seeds only."""
+    for seed, successes in ((1, 1), (2, 2), (9, 0)):
+        path = tmp_path / "references" / f"straight_line__s{seed}.csv"
+        path.parent.mkdir(exist_ok=True)
+        lines = ["episode,episode_return,goal_reached,collision,paths,length,capped"]
+        lines += [f"{k},0,{int(k < successes)},0,0,10,False" for k in range(2)]
+        path.write_text("\n".join(lines) + "\n")
+    refs = logs.read_references(tmp_path, "arm_episodic")
+    assert refs == {"straight line (floor, no learning)": {1: 0.5, 2: 1.0, 9: 0.0}}
+    steps = np.arange(1, 11) * 100.0
+    evals = {"fixed0.98": {s: (steps, np.full(10, 0.9)) for s in (1, 2)}}
+    table = tables.eval_table("arm_episodic", evals, references=refs)
+    low, high = stats.t_interval([0.5, 1.0])
+    assert (f"| straight line (floor, no learning) (2 seeds) | 0.75 [{low:.4g}, {high:.4g}] | – | – | – "
+            f"| 0.5, 1 |") in table
