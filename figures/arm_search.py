@@ -24,7 +24,8 @@ import numpy as np  # noqa: E402
 import grid  # noqa: E402  (this folder: the candidates' flags)
 
 HERE = Path(__file__).resolve().parent
-TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm, γ = 0.98"),
+TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)",
+                                 "episodic arm, γ = 0.98"),
          "search_arm_continuing": ("paths", "paths per episode (greedy)",
                                    "continuing arm, γ = 0.75")}
 MARKS = (15, 60)  # core-minutes at which the table reads each run
