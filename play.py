@@ -1,7 +1,8 @@
 """Watch a trained agent play: a run folder or its checkpoint.pt, from ppo_adg.py or sac_adg.py.
 
     python play.py runs/Tetris-v0__adaptive__s1          # Tetris, one greedy game as ANSI text
-    python play.py runs/PlanarArm-v0__adaptive__s1       # the arm: play.png and play.gif in the run folder
+    python play.py runs/PlanarArm-v0__adaptive__s1       # the arm: play.png and play.gif in the
+                                                         # run folder
 
 A ppo_adg.py checkpoint plays one game with the most probable action at every step, drawn in the
 terminal where the env renders text. A sac_adg.py checkpoint renders episodes of its deterministic
@@ -27,8 +28,10 @@ def play_ppo(checkpoint, seed, delay=0.05):
     env = gym.make(env_id)
     if "ansi" in env.metadata.get("render_modes", []):
         env = gym.make(env_id, render_mode="ansi")
-    fields = vars(ppo_adg.Args())  # a run of an older version: its known arguments, today's defaults for the rest
-    saved = ppo_adg.Args(**{**fields, "net": "mlp", **{k: v for k, v in checkpoint["args"].items() if k in fields}})
+    # a run of an older version: its known arguments, today's defaults for the rest
+    fields = vars(ppo_adg.Args())
+    saved = ppo_adg.Args(**{**fields, "net": "mlp",
+                            **{k: v for k, v in checkpoint["args"].items() if k in fields}})
     actor = ppo_adg.make_net(saved, env.observation_space.shape, env.action_space.n)
     actor.load_state_dict(checkpoint["actor"])
     (obs, _), total, lines, steps, done = env.reset(seed=seed), 0.0, 0, 0, False
@@ -36,7 +39,10 @@ def play_ppo(checkpoint, seed, delay=0.05):
         with torch.no_grad():
             action = int(actor(torch.as_tensor(obs[None], dtype=torch.float32)).argmax())
         obs, reward, terminated, truncated, info = env.step(action)
-        total, lines, steps, done = total + reward, lines + int(info.get("lines", 0)), steps + 1, terminated or truncated
+        total = total + reward
+        lines = lines + int(info.get("lines", 0))
+        steps = steps + 1
+        done = terminated or truncated
         frame = env.render() if env.render_mode == "ansi" else ""
         print(f"\x1b[H\x1b[2J{frame}step {steps}  return {total:g}  lines {lines}", flush=True)
         time.sleep(delay)
@@ -56,7 +62,8 @@ def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
     saved = sac_adg.Args(**checkpoint["args"])
     env = sac_adg.make_env(saved, render_mode="rgb_array")
     actor = sac_adg.Actor(env.observation_space.shape[0], env.action_space.shape[0],
-                          [int(h) for h in saved.hidden.split(",")], env.action_space.low, env.action_space.high)
+                          [int(h) for h in saved.hidden.split(",")], env.action_space.low,
+                          env.action_space.high)
     actor.load_state_dict(checkpoint["actor"])
     runs = []
     for episode in range(episodes):
@@ -82,7 +89,8 @@ def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
         fig, ax = plt.subplots(figsize=(3, 3))
         image = ax.imshow(frames[0])
         ax.set_axis_off()
-        anim = animation.FuncAnimation(fig, lambda i: [image.set_data(frames[i])], frames=len(frames))
+        anim = animation.FuncAnimation(fig, lambda i: [image.set_data(frames[i])],
+                                       frames=len(frames))
         anim.save(out + ".gif", writer=animation.PillowWriter(fps=20), dpi=60)
         written.append(out + ".gif")
     plt.close("all")
@@ -91,13 +99,14 @@ def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
 
 
 def play(path, seed=10_000, episodes=3):
-    """Play the checkpoint at `path` (a checkpoint.pt or its run folder) with the agent that made it.
-    Raises ValueError (one line) for anything that is not such a checkpoint."""
+    """Play the checkpoint at `path` (a checkpoint.pt or its run folder) with the agent that made
+    it. Raises ValueError (one line) for anything that is not such a checkpoint."""
     path = os.path.join(path, "checkpoint.pt") if os.path.isdir(path) else path
     if not os.path.isfile(path):
         raise ValueError(f"no checkpoint at {path}")
     try:
-        checkpoint = torch.load(path, "cpu", weights_only=False)  # our own pickle: load trusted files only
+        # our own pickle: load trusted files only
+        checkpoint = torch.load(path, "cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 (any unreadable file is the same one-line error)
         raise ValueError(f"cannot read {path}: {e}") from None
     agent = checkpoint.get("agent") if isinstance(checkpoint, dict) else None
@@ -114,8 +123,10 @@ def main(argv=None):
     parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
     parser.add_argument("checkpoint", help="a run folder or its checkpoint.pt")
     parser.add_argument("--seed", type=int, default=10_000,
-                        help="seed of the game's pieces / the first episode (apart from the training seeds)")
-    parser.add_argument("--episodes", type=int, default=3, help="episodes rendered (sac_adg.py checkpoints)")
+                        help="seed of the game's pieces / the first episode "
+                             "(apart from the training seeds)")
+    parser.add_argument("--episodes", type=int, default=3,
+                        help="episodes rendered (sac_adg.py checkpoints)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")

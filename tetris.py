@@ -95,7 +95,8 @@ def decode_action(action, piece):
 
 def _check_piece(piece):
     if not 0 <= piece < len(PIECES):
-        raise ValueError(f"piece must be an index 0..{len(PIECES) - 1} into PIECES={PIECES!r}, got {piece}")
+        raise ValueError(f"piece must be an index 0..{len(PIECES) - 1} into PIECES={PIECES!r}, "
+                         f"got {piece}")
 
 
 def place(board, piece, rotation, column):
@@ -118,8 +119,8 @@ def place(board, piece, rotation, column):
     shape = SHAPES[piece][rotation]
     height, width = shape.shape
     if not 0 <= column <= COLS - width:
-        raise ValueError(f"column {column} puts {PIECES[piece]} (rotation {rotation}, width {width}) "
-                         f"outside the board: use 0..{COLS - width}")
+        raise ValueError(f"column {column} puts {PIECES[piece]} (rotation {rotation}, "
+                         f"width {width}) outside the board: use 0..{COLS - width}")
     filled = board != 0
     top = np.where(filled.any(0), filled.argmax(0), ROWS)  # first block in each column
     cells_r, cells_c = np.nonzero(shape)
@@ -143,7 +144,8 @@ class _PieceQueue:
     def refill(self):
         if self.randomizer == "bag":
             bags = -(-CHUNK // len(PIECES))
-            self.pieces = np.concatenate([self.rng.permutation(len(PIECES)) for _ in range(bags)])[:CHUNK]
+            self.pieces = np.concatenate([self.rng.permutation(len(PIECES))
+                                          for _ in range(bags)])[:CHUNK]
         else:
             self.pieces = self.rng.integers(0, len(PIECES), size=CHUNK)
         self.pos = 0
@@ -212,7 +214,8 @@ class TetrisEnv(gym.Env):
 
     def __init__(self, render_mode=None, randomizer="uniform"):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"got {render_mode!r}")
         _check_randomizer(randomizer)
         self.render_mode, self.randomizer = render_mode, randomizer
         self.action_space = spaces.Discrete(N_ACTIONS)
@@ -249,7 +252,8 @@ class TetrisEnv(gym.Env):
         reward = GAME_OVER_REWARD if terminated else int(LINE_REWARD[lines])
         if terminated and self._steps_beyond_end is None:
             self._steps_beyond_end = 0
-        return self._obs(), reward, terminated, False, {"lines": lines, "total_lines": self.total_lines}
+        return self._obs(), reward, terminated, False, {"lines": lines,
+                                                        "total_lines": self.total_lines}
 
     def render(self):
         if self.render_mode == "ansi":
@@ -289,7 +293,8 @@ for _p in range(len(PIECES)):
         CELL_ROWS[_p, _a], CELL_COLS[_p, _a] = _r, _col + _c
         np.maximum.at(LOWEST[_p, _a], _col + _c, _r)
         np.minimum.at(HIGHEST[_p, _a], _col + _c, _r)
-SPAWN_WINDOW = SPAWN_IMAGES[:, :2, 3:7].astype(bool)  # every spawn cell lies in rows 0-1, columns 3-6
+# every spawn cell lies in rows 0-1, columns 3-6
+SPAWN_WINDOW = SPAWN_IMAGES[:, :2, 3:7].astype(bool)
 
 
 class TetrisVectorEnv(gym.vector.VectorEnv):
@@ -307,7 +312,8 @@ class TetrisVectorEnv(gym.vector.VectorEnv):
     does with its envs' frames).
     """
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": ["ansi", "rgb_array"]}
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP,
+                "render_modes": ["ansi", "rgb_array"]}
 
     def __init__(self, num_envs=1, max_episode_steps=None, randomizer="uniform", render_mode=None):
         if int(num_envs) < 1:
@@ -315,9 +321,12 @@ class TetrisVectorEnv(gym.vector.VectorEnv):
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"got {render_mode!r}")
         _check_randomizer(randomizer)
-        self.num_envs, self.max_episode_steps, self.randomizer = int(num_envs), max_episode_steps, randomizer
+        self.num_envs = int(num_envs)
+        self.max_episode_steps = max_episode_steps
+        self.randomizer = randomizer
         self.render_mode = render_mode
         self.single_action_space = spaces.Discrete(N_ACTIONS)
         self.single_observation_space = spaces.Box(0, 1, (2, ROWS, COLS), np.uint8)
@@ -370,18 +379,21 @@ class TetrisVectorEnv(gym.vector.VectorEnv):
         zeros = np.zeros(self.num_envs, np.int64)
         mask = np.ones(self.num_envs, bool)
         obs = self._write_obs(np.empty((self.num_envs, 2, ROWS, COLS), np.uint8))
-        return obs, {"lines": zeros, "_lines": mask, "total_lines": zeros.copy(), "_total_lines": mask}
+        return obs, {"lines": zeros, "_lines": mask, "total_lines": zeros.copy(),
+                     "_total_lines": mask}
 
     def step(self, actions):
         n, everyone = self.num_envs, np.arange(self.num_envs)
         actions = np.asarray(actions)
         if actions.dtype.kind not in "iu":  # as _as_int: truncating floats would hide a bug
-            raise ValueError(f"actions must be an integer array, got dtype {actions.dtype}: {actions}")
+            raise ValueError("actions must be an integer array, "
+                             f"got dtype {actions.dtype}: {actions}")
         actions = actions.astype(np.int64, copy=False).reshape(n)
         if actions.min() < 0 or actions.max() >= N_ACTIONS:
             raise ValueError(f"actions must be in 0..{N_ACTIONS - 1}, got {actions}")
         p = self.piece
-        row = np.min(self.top - 1 - LOWEST[p, actions], axis=1)  # box's top row at rest; < 0: sticks out
+        # box's top row at rest; < 0: sticks out
+        row = np.min(self.top - 1 - LOWEST[p, actions], axis=1)
         cells_r = HIDDEN + row[:, None] + CELL_ROWS[p, actions]
         cells_c = CELL_COLS[p, actions]
         self.grid[everyone[:, None], cells_r, cells_c] = 1
@@ -410,18 +422,21 @@ class TetrisVectorEnv(gym.vector.VectorEnv):
         terminated = topped_out | cannot_spawn
         truncated = np.zeros(n, bool)
         if self.max_episode_steps is not None:
-            truncated = self.steps >= self.max_episode_steps  # as TimeLimit: may coincide with terminated
+            # as TimeLimit: may coincide with terminated
+            truncated = self.steps >= self.max_episode_steps
         rewards = np.where(terminated, GAME_OVER_REWARD, LINE_REWARD[lines]).astype(np.float64)
         obs = self._write_obs(np.empty((n, 2, ROWS, COLS), np.uint8))
         mask = np.ones(n, bool)
-        infos = {"lines": lines, "_lines": mask, "total_lines": self.total_lines.copy(), "_total_lines": mask}
+        infos = {"lines": lines, "_lines": mask, "total_lines": self.total_lines.copy(),
+                 "_total_lines": mask}
         done = terminated | truncated
         if done.any():
             ended = np.flatnonzero(done)
             final_obs = np.full(n, None, dtype=object)
             final_obs[ended] = list(obs[ended])  # copies: obs[ended] is a new array
             infos["final_info"] = {"lines": np.where(done, lines, 0), "_lines": done,
-                                   "total_lines": np.where(done, self.total_lines, 0), "_total_lines": done}
+                                   "total_lines": np.where(done, self.total_lines, 0),
+                                   "_total_lines": done}
             infos["final_obs"], infos["_final_obs"], infos["_final_info"] = final_obs, done, done
             self._reset_boards(ended)
             self._write_obs(obs, ended)
@@ -433,7 +448,8 @@ class TetrisVectorEnv(gym.vector.VectorEnv):
         if self.render_mode is None:
             return None
         draw = render_ansi if self.render_mode == "ansi" else render_rgb
-        return tuple(draw(board, piece) for board, piece in zip(self.grid[:, HIDDEN:HIDDEN + ROWS], self.piece))
+        return tuple(draw(board, piece)
+                     for board, piece in zip(self.grid[:, HIDDEN:HIDDEN + ROWS], self.piece))
 
 
 def _register():
@@ -449,10 +465,12 @@ _register()
 if __name__ == "__main__":  # a short random-play demo
     import argparse
 
-    parser = argparse.ArgumentParser(description="Play Tetris-v0 with random placements and print the boards.")
+    parser = argparse.ArgumentParser(
+        description="Play Tetris-v0 with random placements and print the boards.")
     parser.add_argument("--games", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--show", action="store_true", help="print every board, not only the last of each game")
+    parser.add_argument("--show", action="store_true",
+                        help="print every board, not only the last of each game")
     args = parser.parse_args()
     env = TetrisEnv(render_mode="ansi")
     env.action_space.seed(args.seed)
