@@ -27,8 +27,6 @@ import torch
 
 # The flags a resume may change: how long to run and how, never what the run computes.
 RESUME_MAY_CHANGE = ("total_steps", "checkpoint_minutes", "progress", "torch_threads", "device")
-# The flags that find the run folder of a resume (with --run-dir, the folder alone).
-RESUME_LOCATES = ("run_dir", "runs_root", "env_id", "gamma", "seed")
 
 
 class UserError(ValueError):
@@ -162,9 +160,8 @@ class RunFolder:
                             f"{self.agent}.py")
         saved = checkpoint["args"]
         for name, value in vars(given).items():
-            if value is None or name in RESUME_MAY_CHANGE or name in ("resume", "run_dir"):
-                continue
-            if name == "runs_root":  # it only located the folder
+            found_the_folder = name in ("resume", "run_dir", "runs_root")
+            if value is None or name in RESUME_MAY_CHANGE or found_the_folder:
                 continue
             if name == "gamma":  # --gamma 0.90 is the run's 0.9
                 same = parse_gamma(value) == parse_gamma(saved[name])
