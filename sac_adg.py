@@ -343,6 +343,15 @@ def initial_discounts(mode, args):
     return mode, mode
 
 
+def training_discounts(state, device):
+    """The discounts of the critic sets still training, as a K x 1 tensor: [gamma1, gamma2]
+    while adapting, [gamma1] otherwise (a fixed or increasing gamma, or after the meeting)."""
+    discounts = [[state.gamma1]]
+    if state.adapting:
+        discounts.append([state.gamma2])
+    return torch.tensor(discounts, device=device)
+
+
 def replay_row(obs, action, reward, terminated, next_obs):
     """One transition as a row of D: obs | action | reward | terminated | next_obs. next_obs is
     the true final observation also where a time limit cut the episode."""
@@ -510,10 +519,8 @@ def train(args):
                 alpha = args.alpha  # the paper's constant alpha, or its tuned value
                 if args.autotune_alpha:
                     alpha = temperature.log_alpha.exp().item()
-                k = 1  # critic sets still training: 2 while adapting
-                if state.adapting:
-                    k = 2
-                gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k], device=args.device)
+                gammas = training_discounts(state, args.device)
+                k = len(gammas)  # critic sets still training: 2 while adapting
 
                 # ---- A2 line 4: sample M = batch_size transitions from D, uniformly ----
                 filled = min(step, args.buffer_size)
@@ -563,7 +570,7 @@ def train(args):
                     elif state.adapting:  # Eq. 12
                         state.gamma1, state.gamma2 = adapt_discounts(
                             state.gamma1, state.gamma2, adv_means[0], adv_means[1], sigma, args.c)
-                    gammas = torch.tensor([[state.gamma1], [state.gamma2]][:k], device=args.device)
+                    gammas = training_discounts(state, args.device)  # this step trains with them
 
                 # ---- A2 lines 13-15: one gradient step of Q_theta_i, pi_phi and V_psi_i ----
                 q_target = soft_q_target(b_reward, b_terminated, v_next, gammas)  # Eq. 20

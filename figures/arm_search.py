@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import grid  # noqa: E402  (this folder: the candidates' flags)
+from logs import reference_scores  # noqa: E402  (this folder: the reference controllers' logs)
 
 HERE = Path(__file__).resolve().parent
 TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)",
@@ -62,15 +63,7 @@ def load(folder, measure):
 
 def floor_and_ceiling(folder, measure):
     """{controller: {seed: score}} of the reference controllers on the runs' eval episodes."""
-    scores = {}
-    for controller in ("straight_line", "grid_planner"):  # figures/references.py's files
-        scores[controller] = {}
-        for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
-            with open(path, newline="") as f:
-                rows = list(csv.DictReader(f))
-            seed = int(path.stem.rsplit("__s", 1)[1])
-            scores[controller][seed] = float(np.mean([float(row[measure]) for row in rows]))
-    return scores
+    return reference_scores(folder, measure)
 
 
 def at_minutes(evals, minutes):

@@ -133,17 +133,25 @@ REFERENCES = {"straight_line": "straight line (floor, no learning)",
               "grid_planner": "grid planner (ceiling, no learning)"}
 
 
-def read_references(folder, task):
-    """{label: {seed: score}} of the arm's reference controllers on each seed's evaluation
-    episodes (figures/references.py writes them under <task folder>/references/); {} if none."""
-    found = {}
-    for controller, name in REFERENCES.items():
-        by_seed = {}
+def reference_scores(folder, measure):
+    """{controller: {seed: score}} of the arm's reference controllers, the score the mean of
+    `measure` over the seed's evaluation episodes (figures/references.py writes them under
+    <task folder>/references/); a controller with no file maps to {}."""
+    scores = {}
+    for controller in REFERENCES:
+        scores[controller] = {}
         for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
-            rows = read_csv(path)
-            by_seed[int(path.stem.rsplit("__s", 1)[1])] = float(rows[EVAL_MEASURE[task]].mean())
+            seed = int(path.stem.rsplit("__s", 1)[1])
+            scores[controller][seed] = float(read_csv(path)[measure].mean())
+    return scores
+
+
+def read_references(folder, task):
+    """{label: {seed: score}} of the reference controllers that have logs, for the eval tables."""
+    found = {}
+    for controller, by_seed in reference_scores(folder, EVAL_MEASURE[task]).items():
         if by_seed:
-            found[name] = by_seed
+            found[REFERENCES[controller]] = by_seed
     return found
 
 

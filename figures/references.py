@@ -7,8 +7,9 @@ For every seed of a task's committed runs (figures/data/<task>/<run>/args.json),
 of arm_reference.py (the straight line, the floor; the grid planner, the ceiling) play exactly
 that seed's evaluation episodes: the same env arguments, seeds, episode count and step cap as the
 runs' evals.csv (all settings of a seed share them). Their rows, as sac_adg.evaluate writes them,
-go to figures/data/<task>/references/<controller>__s<seed>.csv, which make_figures.py and
-arm_search.py read; nothing here trains. A seed whose file exists is skipped (--force redoes it).
+go to figures/data/<task>/references/<controller>__s<seed>.csv, which logs.reference_scores
+reads for make_figures.py and arm_search.py; nothing here trains. A seed whose file exists is
+skipped (--force redoes it).
 """
 import argparse
 import csv
@@ -55,16 +56,6 @@ def write_rows(path, rows):
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(COLUMNS)
         writer.writerows(rows)
-
-
-def read_rows(folder, controller):
-    """{seed: rows as dicts} of a task's reference logs (empty if none were made)."""
-    by_seed = {}
-    for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
-        seed = int(path.stem.rsplit("__s", 1)[1])
-        with open(path, newline="") as f:
-            by_seed[seed] = list(csv.DictReader(f))
-    return by_seed
 
 
 def main(argv=None):
