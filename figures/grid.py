@@ -54,6 +54,7 @@ ARM_CANDIDATES = {
     "base": [],
     "ws256auto": [*WORKSPACE, "--hidden", "256,256", "--batch-size", "256", "--autotune-alpha"],
     "ws": WORKSPACE,
+    "wsauto": [*WORKSPACE, "--autotune-alpha"],
     "auto": ["--autotune-alpha"],
     "utd2": ["--gradient-steps", "2"],
 }
@@ -127,9 +128,9 @@ def rel(path):
     return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
-def plan(task, seeds, total_steps, runs_root, device="cpu", gammas=None):
+def plan(task, seeds, total_steps, runs_root, device="cpu", gammas=None, variants=None):
     """One (run folder, command) per setting and seed; commands run from the repository root.
-    gammas: only these of the task's settings (None: all of them)."""
+    gammas, variants: only these of the task's settings and variants (None: all of them)."""
     grid = GRIDS[task]
     runs = []
     for seed in seeds:  # seed-major: a grid cut short still has every setting at its first seeds
@@ -137,6 +138,8 @@ def plan(task, seeds, total_steps, runs_root, device="cpu", gammas=None):
             if gammas is not None and gamma not in gammas:
                 continue
             for variant, extra in grid.get("variants", {"": []}).items():
+                if variants is not None and variant not in variants:
+                    continue
                 name = (f"{grid['env']}__{mode_name(gamma)}"
                         f"{'__' + variant if variant else ''}__s{seed}")
                 cmd = ["python", grid["agent"], "--gamma", gamma, "--seed", str(seed),
@@ -282,6 +285,9 @@ def argument_parser():
     parser.add_argument("--gammas", nargs="+", metavar="GAMMA",
                         help="only these settings of the tasks' grids (default: all), e.g. "
                              "adaptive 0.7")
+    parser.add_argument("--variants", nargs="+", metavar="VARIANT",
+                        help="only these variants of the tasks' grids (default: all), e.g. "
+                             "wsauto")
     parser.add_argument("--total-steps", type=int, default=0,
                         help="per-run budget (default: each task's own)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="runs at a time")
@@ -318,6 +324,8 @@ def collect_command(args, parser, tasks):
         words += ["--seeds", str(args.seeds)]
     if args.gammas:
         words += ["--gammas", *args.gammas]
+    if args.variants:
+        words += ["--variants", *args.variants]
     if args.total_steps != parser.get_default("total_steps"):
         words += ["--total-steps", str(args.total_steps)]
     for option, folder in (("--runs-root", args.runs_root), ("--data-root", args.data_root)):
@@ -346,15 +354,21 @@ def run_grid(args, parser):
         if unknown:
             parser.error(f"--gammas: {', '.join(unknown)} is not a setting of {', '.join(tasks)} "
                          f"(settings: {', '.join(sorted(known))})")
+    if args.variants:
+        known = {variant for task in tasks for variant in GRIDS[task].get("variants", {})}
+        unknown = [variant for variant in args.variants if variant not in known]
+        if unknown:
+            parser.error(f"--variants: {', '.join(unknown)} is not a variant of "
+                         f"{', '.join(tasks)} (variants: {', '.join(sorted(known)) or 'none'})")
     if args.order == "seed":
         # a queue cut short holds every setting of every task at its first seeds
         runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
                 for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root,
-                                         args.device, args.gammas)]
+                                         args.device, args.gammas, args.variants)]
     else:  # "task": a queue cut short holds the whole grids of the first tasks
         runs = [(run_dir, cmd) for task in tasks
                 for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps,
-                                         args.runs_root, args.device, args.gammas)]
+                                         args.runs_root, args.device, args.gammas, args.variants)]
     budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"]
               for run_dir, _ in runs}
     if args.collect:
