@@ -319,16 +319,24 @@ class ArmEnv(gym.Env):
         self._q_goal = self._as_config(value, "q_goal")
 
     def _get_obs(self):
+        return self.observe(self._q, self._q_goal)
+
+    def observe(self, q, q_goal):
+        """The observation of pose q with goal q_goal (see Observation Space): what the env
+        returns at q, also for a goal it did not draw (hindsight relabelling, sac_adg.py)."""
         # departs from section 5.2: the state is q_t alone in the paper; the observation adds
         # the goal, drawn anew each episode, which a policy must see to know where to go
-        q = self._q
         features = [math.cos(x) for x in q] + [math.sin(x) for x in q]
-        features += [(g - x) / math.pi for g, x in zip(self._q_goal, q)]
+        features += [(g - x) / math.pi for g, x in zip(q_goal, q)]
         if self.observation == "workspace":
             features += [x / math.pi for x in q]
             features += self.link_ends(q)
-            features += self.link_ends(self._q_goal)
+            features += self.link_ends(q_goal)
         return np.array(features, dtype=np.float32)
+
+    def reaches(self, q, q_goal):
+        """The goal test of Rewards: ||q - q_goal||_2 <= beta (joint space, radians)."""
+        return math.dist(q, q_goal) <= self.beta
 
     def link_ends(self, q):
         """[x1, y1, x2, y2, ...]: where each link of configuration q ends, divided by the reach."""
@@ -390,7 +398,7 @@ class ArmEnv(gym.Env):
         info = {"goal_reached": False, "collision": collision, "paths": self._paths}
         if collision:
             reward, terminated = -self.collision_penalty, True
-        elif math.dist(q, self._q_goal) <= self.beta:
+        elif self.reaches(q, self._q_goal):
             goal_reward = int(self.np_random.integers(1, 4))  # uniform over {1, 2, 3}
             reward = float(goal_reward)
             self._paths += 1

@@ -52,6 +52,9 @@ class Args:
     autotune_alpha: bool = arg(False, "tune alpha toward an entropy of -dim(A) (Haarnoja et al. "
                                       "2019; not in the paper), starting from --alpha")
     gradient_steps: int = arg(1, "gradient steps per env step after learning starts")
+    her_relabels: int = arg(0, "arm ids: hindsight copies of each transition stored in D, goals "
+                               "taken from poses the arm reached later (Andrychowicz et al. "
+                               "2017; not in the paper; 0: none)")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. "
                              "2018; not in the paper)")
     tau: float = arg(0.005, "Polyak rate of the target V nets (not in the paper)")
@@ -113,6 +116,12 @@ def check_args(args):
                         f"{args.buffer_size}")
     if not (args.alpha >= 0 and 0 <= args.eval_every < math.inf and 0 < args.tau <= 1):
         raise UserError("need --alpha >= 0, --eval-every >= 0 and 0 < --tau <= 1")
+    if not 0 <= args.her_relabels < 1000:
+        raise UserError(f"--her-relabels must be an integer in [0, 1000), got "
+                        f"{args.her_relabels}")
+    if args.her_relabels and args.env_id not in ARM_IDS:
+        raise UserError(f"--her-relabels needs a goal the agent can rewrite: an arm id "
+                        f"({', '.join(ARM_IDS)}), not {args.env_id}")
     if args.autotune_alpha and not args.alpha > 0:
         raise UserError("--autotune-alpha tunes log alpha, so it needs a starting --alpha > 0")
     if not 0 < args.gamma1_init <= args.gamma2_init < 1:
@@ -319,6 +328,8 @@ class LoopState:
     np_rng: np.random.Generator  # warm-up actions and batch indices
     obs: np.ndarray
     replay: np.ndarray  # the replay memory D: a float32 row per transition (replay_row)
+    stored: int = 0  # rows written to D (= global_step without hindsight copies)
+    segment: list = field(default_factory=list)  # --her-relabels: (q, a, q', collision) so far
     episode_return: float = 0.0  # of the episode in progress
     episode_length: int = 0
     episode_goal: bool = False
@@ -356,6 +367,37 @@ def replay_row(obs, action, reward, terminated, next_obs):
     """One transition as a row of D: obs | action | reward | terminated | next_obs. next_obs is
     the true final observation also where a time limit cut the episode."""
     return np.concatenate([obs, action, [reward, terminated], next_obs])
+
+
+def hindsight_rows(segment, goal, arm, relabels, rng):
+    """--her-relabels: `relabels` copies of each transition of a segment (the steps toward one
+    goal), each with the goal replaced by a pose the arm reached at that step or later (the
+    'future' strategy of Andrychowicz et al. 2017), its reward and end recomputed by the env's
+    own rules (Rewards): -collision_penalty and an end on a collision, a goal reward drawn from
+    {1, 2, 3} on reaching the new goal (an end in episodic mode), 0 otherwise."""
+    rows = []
+    for t in range(len(segment)):
+        q, action, q_next, collision = segment[t]
+        for _copy in range(relabels):
+            later = rng.integers(t, len(segment))
+            new_goal = segment[later][2]
+            reached = arm.reaches(q_next, new_goal)
+            reward = 0.0
+            terminated = False
+            if collision:
+                reward = -arm.collision_penalty
+                terminated = True
+            elif reached:
+                reward = float(rng.integers(1, 4))
+                terminated = arm.mode == "episodic"
+            next_goal = new_goal
+            if reached and arm.mode == "continuing":
+                # the continuing env would draw a next goal here; the copy takes the goal the
+                # arm was really sent to, a random free pose drawn by the env
+                next_goal = goal
+            rows.append(replay_row(arm.observe(q, new_goal), action, reward, terminated,
+                                   arm.observe(q_next, next_goal)))
+    return rows
 
 
 def arm_columns(goal_reached, info):
@@ -494,9 +536,25 @@ def train(args):
                 action = state.np_rng.uniform(low, high).astype(np.float32)
             else:
                 action = actor.act(state.obs)
+            if args.her_relabels:
+                pose = env.unwrapped.q  # the pose and goal this step starts from
+                goal = env.unwrapped.q_goal
             next_obs, reward, terminated, truncated, info = env.step(action)
             row = replay_row(state.obs, action, reward, terminated, next_obs)
-            state.replay[(step - 1) % args.buffer_size] = row
+            state.replay[state.stored % args.buffer_size] = row
+            state.stored += 1
+            if args.her_relabels:
+                # departs from Algorithm A2 line 4: D also holds hindsight copies (goal
+                # relabelling, Andrychowicz et al. 2017), where the paper stores what happened
+                state.segment.append((pose, action, env.unwrapped.q, info["collision"]))
+                segment_over = terminated or truncated or info["goal_reached"]
+                if segment_over:
+                    copies = hindsight_rows(state.segment, goal, env.unwrapped,
+                                            args.her_relabels, state.np_rng)
+                    for copy_row in copies:
+                        state.replay[state.stored % args.buffer_size] = copy_row
+                        state.stored += 1
+                    state.segment = []
             state.obs = next_obs
             state.episode_return += float(reward)
             state.episode_length += 1
@@ -523,7 +581,7 @@ def train(args):
                 k = len(gammas)  # critic sets still training: 2 while adapting
 
                 # ---- A2 line 4: sample M = batch_size transitions from D, uniformly ----
-                filled = min(step, args.buffer_size)
+                filled = min(state.stored, args.buffer_size)
                 indices = state.np_rng.integers(0, filled, args.batch_size)
                 batch = torch.from_numpy(state.replay[indices]).to(args.device)
                 parts = batch.split([n_obs, n_act, 1, 1, n_obs], dim=1)

@@ -55,6 +55,10 @@ ARM_CANDIDATES = {
     "ws256auto": [*WORKSPACE, "--hidden", "256,256", "--batch-size", "256", "--autotune-alpha"],
     "ws": WORKSPACE,
     "wsauto": [*WORKSPACE, "--autotune-alpha"],
+    # goal relabelling (a departure, docs/departures.md): 4 hindsight copies per transition, so
+    # D holds 5 rows per env step
+    "wsautoher": [*WORKSPACE, "--autotune-alpha", "--her-relabels", "4", "--buffer-size",
+                  "1000000"],
     "auto": ["--autotune-alpha"],
     "utd2": ["--gradient-steps", "2"],
 }
