@@ -312,6 +312,8 @@ def test_bad_gamma_from_the_shell():
     (["--buffer-size", "1000", "--learning-starts", "2000"], ["--buffer-size 1000", "--learning-starts 2000"]),
     (["--env-id", "Tetris-v0"], ["Box", "Tetris-v0", "ppo_adg.py"]),
     (["--run-dir", "/dev/null/x"], ["--run-dir /dev/null/x", "not a folder"]),
+    (["--her-relabels", "-1"], ["--her-relabels", "-1"]),
+    (["--her-relabels", "2", "--env-id", "Pendulum-v1"], ["--her-relabels", "Pendulum-v1"]),
 ])
 def test_bad_input_is_one_line_and_leaves_no_run_folder(flags, words, capsys, tmp_path):
     run_dir = tmp_path / "r"
@@ -775,3 +777,66 @@ def test_evaluation_episodes_are_not_cut_at_the_training_time_limit(tmp_path):
     assert max(int(r["length"]) for r in rows(tmp_path / "run" / "episodes.csv")) <= 20
     evals = rows(tmp_path / "run" / "evals.csv")
     assert any(int(r["length"]) > 20 for r in evals) and max(int(r["length"]) for r in evals) <= 50
+
+
+# ---- --her-relabels: hindsight copies of the arm's transitions ------------------------------------
+def walk(mode, actions, seed=0):
+    """A segment of (q, a, q', collision) from an arm env stepped with `actions`, and its goal."""
+    import arm_env
+    env = arm_env.ArmEnv(mode=mode)
+    env.reset(seed=seed)
+    goal = env.q_goal
+    segment = []
+    for action in actions:
+        pose = env.q
+        _obs, _reward, terminated, truncated, info = env.step(np.asarray(action, np.float32))
+        segment.append((pose, np.asarray(action, np.float32), env.q, info["collision"]))
+        if terminated or truncated or info["goal_reached"]:
+            break
+    return env, segment, goal
+
+
+@pytest.mark.parametrize("mode", ["episodic", "continuing"])
+def test_hindsight_rows_take_later_poses_as_goals_and_the_envs_rewards(mode):
+    env, segment, goal = walk(mode, [[1.0, -0.5]] * 12)
+    n_obs = env.observation_space.shape[0]
+    relabels = 3
+    copies = sac_adg.hindsight_rows(segment, goal, env, relabels, np.random.default_rng(0))
+    assert len(copies) == relabels * len(segment)
+    reached_last = 0
+    for index, row in enumerate(copies):
+        t = index // relabels
+        pose, action, pose_next, collision = segment[t]
+        obs, act, reward, terminated, next_obs = np.split(row, np.cumsum([n_obs, 2, 1, 1]))
+        # the goal is q + offset * pi (Observation Space), one of the poses reached at t or later
+        new_goal = pose + obs[4:6].astype(np.float64) * np.pi
+        later = [np.abs(new_goal - segment[f][2]).max() < 1e-5 for f in range(t, len(segment))]
+        assert any(later)
+        assert np.allclose(obs, env.observe(pose, new_goal), atol=1e-6)
+        assert np.array_equal(act, action)
+        reached = env.reaches(pose_next, new_goal)
+        if collision:
+            assert reward[0] == -env.collision_penalty and terminated[0] == 1
+        elif reached:
+            reached_last += t == len(segment) - 1
+            assert reward[0] in (1.0, 2.0, 3.0)
+            assert terminated[0] == (mode == "episodic")
+        else:
+            assert reward[0] == 0.0 and terminated[0] == 0
+        next_goal = new_goal
+        if reached and mode == "continuing":
+            next_goal = goal  # the goal the arm was sent to follows a hindsight arrival
+        assert np.allclose(next_obs, env.observe(pose_next, next_goal), atol=1e-5)
+    if not segment[-1][3]:  # the last step's copies can only take its own next pose: reached
+        assert reached_last == relabels
+
+
+def test_her_run_stores_the_copies_and_the_default_stores_none(tmp_path):
+    tiny_sac(tmp_path / "her", her_relabels=2)
+    tiny_sac(tmp_path / "plain")
+    her, plain = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False)["state"]
+                  for d in ("her", "plain"))
+    assert plain["stored"] == 150 and not plain["replay"][150:].any()
+    open_segment = len(her["segment"])
+    assert her["stored"] == 150 + 2 * (150 - open_segment)  # every closed segment's copies
+    assert her["replay"][:her["stored"]].any(1).all()
