@@ -270,11 +270,11 @@ class RunFolder:
                      wall_time_s=round(state.wall_time, 2))
         with open(os.path.join(self.dir, "final.json"), "w") as f:
             json.dump(final, f, indent=2)
-        met = "did not meet gamma2"
+        summary = f"finished {self.dir}: {state.global_step:,} steps, gamma1 {state.gamma1:.4f}"
         if state.met_update is not None:
-            met = f"met gamma2 at update {state.met_update}"
-        summary = (f"finished {self.dir}: {state.global_step:,} steps, "
-                   f"gamma1 {state.gamma1:.4f} ({met})")
+            summary += f" (met gamma2 at update {state.met_update})"
+        elif self.args.gamma == "adaptive":
+            summary += " (did not meet gamma2)"
         if last_eval:
             summary += f", last evaluation {last_eval}"
         print(summary)
