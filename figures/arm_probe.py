@@ -1,0 +1,165 @@
+"""Why a trained arm agent does or does not take off: its critic against the returns it gets, and
+where its arm spends its time (issue 25, item 5: gamma = 0.99 on the continuing arm).
+
+    python figures/arm_probe.py RUN_FOLDER [RUN_FOLDER ...] [--steps 20000] [--out FILE.md]
+
+Each run folder needs its checkpoint.pt (runs/, not the committed logs). The probe plays the run's
+policy as it trains (sampled actions) in fresh env episodes seeded apart from training and from
+the evaluations, for --steps steps, and reports per run:
+
+* V_psi1(s) on the visited states against the discounted return G_t = sum_k gamma^k r_{t+k}
+  actually collected from them at the run's gamma1 (states within 5 / (1 - gamma1) steps of a
+  time-limit cut are left out, since their return is cut short);
+* the share of steps spent in the fold |q2| >= the fold angle, the elbow angle from which no q1
+  touches an obstacle (links never collide with each other, so a folded arm is safe anywhere),
+  the fold angle computed from the env's own collision check;
+* paths per 1,000 steps, the share of episodes that end in a collision, and those that run to the
+  time limit.
+"""
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import sac_adg  # noqa: E402
+
+PROBE_SEED = 2_000_000  # probe episode k is seeded seed + PROBE_SEED + k: neither training nor eval
+
+
+def fold_angle(arm, samples=721):
+    """The smallest elbow angle |q2| (rad, to 0.01) from which no shoulder angle q1 collides."""
+    shoulders = np.linspace(-math.pi, math.pi, samples)
+    for elbow in np.arange(0.0, math.pi + 1e-9, 0.01):
+        safe = True
+        for shoulder in shoulders:
+            if arm.collides([shoulder, elbow]) or arm.collides([shoulder, -elbow]):
+                safe = False
+                break
+        if safe:
+            return float(elbow)
+    return math.pi
+
+
+def load_run(folder):
+    """(args, actor, vf) of a run folder, the nets as its checkpoint left them."""
+    saved = json.loads((Path(folder) / "args.json").read_text())
+    names = {f.name for f in dataclasses.fields(sac_adg.Args)}
+    args = sac_adg.Args(**{k: v for k, v in saved.items() if k in names})
+    checkpoint = torch.load(Path(folder) / "checkpoint.pt", weights_only=False)
+    env = sac_adg.make_env(args)
+    n_obs = env.observation_space.shape[0]
+    n_act = env.action_space.shape[0]
+    low = env.action_space.low.astype(np.float32)
+    high = env.action_space.high.astype(np.float32)
+    env.close()
+    hidden = [int(size) for size in args.hidden.split(",")]
+    n_sets = 1
+    if args.gamma == "adaptive":
+        n_sets = 2
+    actor = sac_adg.Actor(n_obs, n_act, hidden, low, high)
+    actor.load_state_dict(checkpoint["actor"])
+    vf = sac_adg.Critics(n_sets, n_obs, hidden)
+    vf.load_state_dict(checkpoint["vf"])
+    return args, actor, vf, checkpoint["state"]["gamma1"]
+
+
+def discounted_returns(rewards, gamma):
+    """G_t = r_t + gamma G_{t+1} over one episode, from its end."""
+    returns = np.zeros(len(rewards))
+    running = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = rewards[t] + gamma * running
+        returns[t] = running
+    return returns
+
+
+def probe(folder, steps):
+    """The probe's numbers for one run folder, as a dict."""
+    args, actor, vf, gamma1 = load_run(folder)
+    env = sac_adg.make_env(args)
+    arm = env.unwrapped
+    fold = fold_angle(arm)
+    torch.manual_seed(args.seed + PROBE_SEED)
+    values = []
+    returns = []
+    folded = 0
+    paths = 0
+    endings = {"collision": 0, "time limit": 0, "goal (episodic)": 0}
+    episodes = 0
+    played = 0
+    horizon = int(5 / (1 - gamma1))
+    while played < steps:
+        obs = env.reset(seed=args.seed + PROBE_SEED + episodes)[0]
+        episodes += 1
+        observations = []
+        rewards = []
+        done = False
+        while not done and played < steps:
+            observations.append(obs)
+            obs, reward, terminated, truncated, info = env.step(actor.act(obs))
+            rewards.append(float(reward))
+            played += 1
+            folded += abs(arm.q[1]) >= fold
+            paths += info["goal_reached"]
+            done = terminated or truncated
+        cut = not terminated  # a time limit, or the probe's own end: the tail's return is short
+        if terminated and info["collision"]:
+            endings["collision"] += 1
+        elif terminated:
+            endings["goal (episodic)"] += 1
+        else:
+            endings["time limit"] += 1
+        episode_returns = discounted_returns(rewards, gamma1)
+        keep = len(rewards)
+        if cut:
+            keep = max(0, len(rewards) - horizon)
+        if keep:
+            batch = torch.as_tensor(np.array(observations[:keep]), dtype=torch.float32)
+            with torch.no_grad():
+                values.extend(vf(batch, 1)[0].tolist())
+        returns.extend(episode_returns[:keep].tolist())
+    env.close()
+    mean_v = math.nan
+    mean_return = math.nan
+    if values:
+        mean_v = float(np.mean(values))
+        mean_return = float(np.mean(returns))
+    result = dict(run=Path(folder).name, gamma1=gamma1, fold=fold, mean_v=mean_v,
+                  mean_return=mean_return, states=len(values), folded=folded / played,
+                  paths_per_1000=1000 * paths / played,
+                  episodes=episodes, **{f"end {k}": v / episodes for k, v in endings.items()})
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders with a checkpoint.pt")
+    parser.add_argument("--steps", type=int, default=20_000, help="probe steps per run")
+    parser.add_argument("--out", type=Path, help="also write the table to this markdown file")
+    options = parser.parse_args(argv)
+    for folder in options.runs:
+        if not (folder / "checkpoint.pt").exists():
+            parser.error(f"{folder} has no checkpoint.pt (a run folder under runs/)")
+    lines = ["| run | gamma1 | steps probed | mean V_psi1(s) | mean discounted return | in the "
+             "fold | paths per 1,000 steps | episodes ending in a collision / at the time limit |",
+             "|---|---|---|---|---|---|---|---|"]
+    for folder in options.runs:
+        r = probe(folder, options.steps)
+        lines.append(f"| {r['run']} | {r['gamma1']:.3f} | {options.steps:,} | {r['mean_v']:.3f} | "
+                     f"{r['mean_return']:.3f} | {r['folded']:.0%} (elbow ≥ {r['fold']:.2f}) | "
+                     f"{r['paths_per_1000']:.1f} | {r['end collision']:.0%} / "
+                     f"{r['end time limit']:.0%} of {r['episodes']} |")
+    print("\n".join(lines))
+    if options.out:
+        options.out.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
