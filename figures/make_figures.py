@@ -1,6 +1,7 @@
 """Make the paper's figures and tables from committed run logs (no training here).
 
     python figures/make_figures.py [--data DIR --out DIR] [--episode-axis] [--readme [PATH]]
+                                   [--verbose]
 
 Reads `DATA/<task>/<run>/{episodes,updates}.csv[.gz]` for the three tasks (folders `tetris`,
 `arm_episodic`, `arm_continuing`; each run's setting and seed come from its `args.json`, so folder
@@ -8,7 +9,10 @@ names do not matter) and writes:
 
 - fig02_toy_continuing.png, fig03_toy_uncertain.png: the paper's toy examples, exact formulas;
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
-  against training episodes, mean over seeds with a 95% bootstrap band (resampling seeds);
+  against its steps (placements, env steps), mean over seeds with a 95% bootstrap band (resampling
+  seeds);
+- fig08/12/14_*_eval.png: the greedy evaluations, mean over seeds, its 95% t band over the eval
+  score's window, and each setting's eval score with its t CI beside (as the eval tables);
 - fig09/13/15_*_gamma.png: gamma against training steps (log axis), every seed thin and the mean
   bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;
@@ -20,7 +24,10 @@ names do not matter) and writes:
 - pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py);
 - arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py).
 A task with no runs is skipped with a note. DATA other than figures/data needs --out, so that the
-committed figures keep the committed logs' results.
+committed figures keep the committed logs' results. The console gets a line per group of files
+written; --verbose adds the final γ1 of each finished adaptive run (also in the tables).
+
+A setting has one colour and line style in every figure (plots.py: GAMMA_COLORS, style).
 
 This script puts together the modules beside it: logs.py reads the runs, stats.py holds the
 intervals, run scores and the coin-flip null model, plots.py draws the figures, tables.py writes
@@ -43,7 +50,7 @@ from plots import coin_flip_figure, curve_figure, eval_figure, gamma_figure, mov
 from stats import TOOK_OFF, best_mean, coin_flip_groups, eval_scores, move_order_groups
 from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, eval_table,
                     move_order_table, sync_readme, take_off_table, training_table)
-from tasks import TASKS
+from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
 HERE = Path(__file__).resolve().parent
@@ -101,6 +108,17 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     return text, (eval_scores(finished), finished_finals) if finished else None, written
 
 
+def final_gamma_lines(grid, finals):
+    """'  <grid>, <setting>: s1 0.9271, s2 0.8947, ...' for each adaptive setting of `finals`
+    ({setting: {seed: final γ1}}), the --verbose detail."""
+    lines = []
+    for setting in sorted(finals, key=setting_order):
+        if setting.startswith("adaptive") and finals[setting]:
+            seeds = ", ".join(f"s{seed} {gamma:.4f}" for seed, gamma in finals[setting].items())
+            lines.append(f"  {grid}, {label(setting)}: {seeds}")
+    return lines
+
+
 def refuse(message):
     """Stop before anything is written: one line on stderr, exit status 2."""
     print(f"make_figures.py: error: {message}", file=sys.stderr)
@@ -123,6 +141,8 @@ def main(argv=None):
     parser.add_argument("--episode-axis", action="store_true",
                         help="also draw Figures 8, 12, 14 against training episodes, as the paper "
                              "(*_episodes.png)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="also print the final γ1 of each finished adaptive run of the grids")
     parser.add_argument("--readme", type=Path, nargs="?", const=HERE.parent / "README.md",
                         default=None,
                         help="then refresh the README's marked copies of tables.md and pilot.md "
@@ -146,11 +166,14 @@ def main(argv=None):
     tables = ["# Tables 2-4: ours beside the paper's\n\nMade by `python figures/make_figures.py` "
               "from the logs under `figures/data/`.\n"]
     results = {}
+    details = []
     for task in TASKS:
         text, results[task], written = grid_outputs(task, data / task, out, args.episode_axis)
         tables += [text] if text else []
         print(f"{task}: {shown(written, out)}" if written
               else f"{task}: no runs under {data / task}, skipped")
+        if results[task]:
+            details += final_gamma_lines(task, results[task][1])
     tables += [claims_table({task: found for task, found in results.items() if found}),
                cost_table(data)]
     earlier, earlier_tasks, earlier_figures = [], [], 0
@@ -190,6 +213,11 @@ def main(argv=None):
     tetris_search.main(["--data", str(data / "tetris_search"), "--out", str(out)])
     pilot.main(["--data", str(data), "--out", str(out)])
     arm_search.main(["--data", str(data), "--out", str(out)])
+    if args.verbose and details:
+        print("final γ1 of each finished adaptive run of the grids (the earlier grids': "
+              "earlier/tables.md):")
+        for line in details:
+            print(line)
     if args.readme:
         try:
             readme = args.readme.read_text()

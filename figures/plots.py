@@ -6,32 +6,87 @@ coin-flip null, and the order of Eq. 12's moves. Each figure function returns th
 import matplotlib
 import matplotlib.colors
 import matplotlib.patches
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from logs import final_gamma1  # noqa: E402  (this folder, as the imports below)
+from logs import REFERENCES  # noqa: E402  (this folder, as the imports below)
 from stats import EVAL_LAST, NULL_DRAWS, TOOK_OFF, binned_by_step, bootstrap_ci  # noqa: E402
-from stats import trailing_mean  # noqa: E402
-from tasks import PAPER_MEETING, TASKS, label, setting_order  # noqa: E402
+from stats import eval_scores, t_interval, trailing_mean  # noqa: E402
+from tasks import PAPER_MEETING, STEP_UNITS, TASKS, label, setting_order  # noqa: E402
 
 
-FIXED_COLORS = ["tab:blue", "tab:green", "tab:purple", "tab:brown", "tab:cyan", "tab:olive",
-                "tab:pink", "tab:gray"]
+# One colour per γ in every figure, whatever settings the figure has: every γ of the grids; a
+# grid's neighbouring γ (0.85 and 0.9 in Figure 14) apart in hue. Red, orange and black are the
+# adaptive and increasing settings', greys the reference controllers'.
+GAMMA_COLORS = {0.5: "tab:blue", 0.7: "tab:green", 0.75: "tab:olive", 0.8: "tab:cyan",
+                0.85: "tab:pink", 0.9: "tab:purple", 0.98: "goldenrod", 0.99: "tab:brown"}
+SETTING_COLORS = {"adaptive": "tab:red", "adaptive_mc": "tab:red", "adaptive_td": "tab:orange",
+                  "increasing": "black"}
+# a γ outside GAMMA_COLORS: its place between 0.5 and 1 on this colour map
+OTHER_GAMMAS = matplotlib.colormaps["viridis"]
+# the arm's reference controllers (logs.REFERENCES) on the eval panels
+REFERENCE_STYLES = {"straight_line": dict(color="slategray", ls=":", lw=1.5),
+                    "grid_planner": dict(color="darkslategray", ls="-.", lw=1.2)}
+TOOK_OFF_STYLE = dict(color="0.55", ls="--", lw=0.8)
 
 
 def color(setting, settings=()):
-    """One colour per setting: adaptive red (orange with Eq. 17 critics beside T-step ones),
-    increasing black, and the fixed γ of `settings` (the task's) in distinct colours, in order of
-    γ, so that neighbouring γ never share a hue."""
+    """A setting's colour, the same in every figure: adaptive red (orange for Eq. 17 critics beside
+    T-step ones), increasing black, a fixed γ its colour in GAMMA_COLORS. `settings` (the others in
+    the figure) is not used: a colour never depends on them."""
+    if setting in SETTING_COLORS:
+        return SETTING_COLORS[setting]
+    gamma = float(setting[5:])
+    if gamma in GAMMA_COLORS:
+        return GAMMA_COLORS[gamma]
+    place = min(1.0, max(0.0, (gamma - 0.5) / 0.5))
+    return matplotlib.colors.to_hex(OTHER_GAMMAS(place))
+
+
+def style(setting):
+    """A setting's line in every figure (its colour, width, dashes, layer and eval marker): adaptive
+    thickest and on top, increasing dashed with square markers, a fixed γ solid with dots."""
     if setting.startswith("adaptive"):
-        return "tab:orange" if setting == "adaptive_td" else "tab:red"
+        return dict(color=color(setting), lw=2.6, ls="-", zorder=5, marker="o")
     if setting == "increasing":
-        return "black"
-    fixed = sorted({s for s in settings if s.startswith("fixed")} | {setting},
-                   key=lambda s: float(s[5:]))
-    return FIXED_COLORS[fixed.index(setting) % len(FIXED_COLORS)]
+        return dict(color=color(setting), lw=1.8, ls="--", zorder=4, marker="s")
+    return dict(color=color(setting), lw=1.6, ls="-", zorder=3, marker=".")
+
+
+def line_style(setting):
+    """style() without the marker: the lines of the training and γ figures."""
+    found = style(setting)
+    del found["marker"]
+    return found
+
+
+def step_axis(ax, task, log=False):
+    """Name the x axis in the task's unit (placements for Tetris, env steps for the arm), ticks as
+    2M or 20k; on a log axis (called after plotting) 1, 2 and 5 of each power of 10 where it spans
+    under two."""
+    if not log:
+        ax.set_xlabel(STEP_UNITS[task])
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(step_label))
+        return
+    ax.set_xscale("log")
+    ax.set_xlabel(f"{STEP_UNITS[task]} (log scale)")
+    low, high = ax.get_xlim()
+    if high / low < 100:
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(step_label))
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+
+
+def step_label(steps, _position=None):
+    """'0', '20k', '2M', '1.5M'."""
+    if steps == 0:
+        return "0"
+    if abs(steps) >= 1e6:
+        return f"{steps / 1e6:g}M"
+    return f"{steps / 1e3:g}k"
 
 
 def figure_title(file_name, task, what):
@@ -64,13 +119,14 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
     the legend's seed count per setting, as drawn_runs gives it."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
     for setting in sorted(runs, key=setting_order):
-        c, name = color(setting, runs), f"{label(setting)} ({counts[setting]})"
+        line = line_style(setting)
+        name = f"{label(setting)} ({counts[setting]})"
         if episode_axis:
             for i, (ep, _) in enumerate(runs[setting].values()):
                 y = measure(task, ep)
                 window = max(1, len(y) // 50) if task != "arm_episodic" else 1
-                ax.plot(np.cumsum(ep["weight"]), trailing_mean(y, window), color=c, lw=0.8,
-                        label=name if i == 0 else None)
+                ax.plot(np.cumsum(ep["weight"]), trailing_mean(y, window),
+                        **dict(line, lw=0.8), label=name if i == 0 else None)
             continue
         last = max(float(up["global_step"][-1]) for _, up in runs[setting].values())
         edges = np.linspace(0, last, STEP_BINS + 1)
@@ -79,10 +135,10 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
                           for ep, _ in runs[setting].values()])
         x = (edges[:-1] + edges[1:]) / 2
         keep = ~np.isnan(stack).any(axis=0)
-        ax.plot(x[keep], stack[:, keep].mean(axis=0), color=c, label=name)
+        ax.plot(x[keep], stack[:, keep].mean(axis=0), **line, label=name)
         if len(stack) > 1 and keep.any():
             low, high = bootstrap_ci(stack[:, keep])
-            ax.fill_between(x[keep], low, high, color=c, alpha=0.2, lw=0)
+            ax.fill_between(x[keep], low, high, color=line["color"], alpha=0.2, lw=0, zorder=1)
     fig_name, ylabel, _, _ = TASKS[task]
     if episode_axis:
         smoothing = ("each seed; trailing mean over 2% of its episodes (of its 10-update blocks if "
@@ -90,9 +146,10 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
         ax.set(xlabel="training episodes", ylabel=ylabel,
                title=figure_title(fig_name, task, smoothing))
     else:
-        smoothing = ("mean over seeds, 95% band; each seed's episodes averaged in "
-                     f"{STEP_BINS} bins of steps")
-        ax.set(xlabel="env steps", ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
+        smoothing = (f"mean over seeds, 95% bootstrap band; each seed in {STEP_BINS} bins of "
+                     f"{STEP_UNITS[task]}")
+        step_axis(ax, task)
+        ax.set(ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
     ax.title.set_fontsize(9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
@@ -102,41 +159,149 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
     return path
 
 
+def seed_curves(by_seed):
+    """(steps, seeds' values (S, L), mean, low, high) of one setting's evaluations at the steps
+    where every seed has one: the mean over seeds and its 95% Student t interval, the interval of
+    the eval tables (low = high = mean with one seed)."""
+    seeds = list(by_seed.values())
+    steps = np.array(sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds])))
+    stack = np.array([[means[list(s).index(x)] for x in steps] for s, means in seeds])
+    mean = stack.mean(axis=0)
+    if len(stack) < 2:
+        return steps, stack, mean, mean, mean
+    low, high = t_interval(stack)
+    return steps, stack, mean, low, high
+
+
+def zoomed_range(values, lines):
+    """(bottom, top, lines within) of an eval panel's y axis: `values` (what the eval scores rest
+    on) and those of `lines` ({name: level}: reference lines, the take-off threshold) within one
+    span of them, with 8% margins; an axis that would start within 20% of its top from 0 starts
+    at 0."""
+    low, high = min(values), max(values)
+    span = high - low
+    within = {name: level for name, level in lines.items()
+              if low - span <= level <= high + span}
+    low = min([low] + list(within.values()))
+    high = max([high] + list(within.values()))
+    margin = 0.08 * (high - low)
+    if margin == 0:
+        margin = 0.05 * abs(high) + 0.01
+    bottom = low - margin
+    top = high + margin
+    if bottom < 0.2 * top:
+        bottom = min(bottom, -margin)
+    return bottom, top, within
+
+
+def overlaps(curves, height):
+    """{setting: the other settings whose mean stays within 1.5% of the axis height of its own at
+    every evaluation both have}: lines a reader could not tell apart."""
+    found = {setting: [] for setting in curves}
+    for setting, (steps, _, mean, _, _) in curves.items():
+        for other, (other_steps, _, other_mean, _, _) in curves.items():
+            shared = np.intersect1d(steps, other_steps)
+            if other == setting or not len(shared):
+                continue
+            gap = np.abs(mean[np.isin(steps, shared)] - other_mean[np.isin(other_steps, shared)])
+            if gap.max() <= 0.015 * height:
+                found[setting].append(other)
+    return found
+
+
 def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=None):
-    """The task's measure in the greedy evaluations against env steps: each seed thin, the mean over
-    seeds bold where every seed has an evaluation at that step (all seeds of a setting share a
-    budget). counts: the legend's seed count per setting, as drawn_runs gives it."""
-    fig, ax = plt.subplots(figsize=(8.5, 4))
-    for setting in sorted(evals, key=setting_order):
-        c, seeds = color(setting, evals), list(evals[setting].values())
-        for steps, means in seeds:
-            ax.plot(steps, means, color=c, lw=0.6, alpha=0.5)
-        common = sorted(set.intersection(*[set(s.tolist()) for s, _ in seeds]))
-        mean = [np.mean([m[list(s).index(x)] for s, m in seeds]) for x in common]
-        ax.plot(common, mean, color=c, lw=2, marker=".",
-                label=f"{label(setting)} ({counts[setting]})")
+    """The task's measure in the greedy evaluations against env steps: each setting's mean over
+    seeds where every seed has an evaluation (all seeds of a setting share a budget), each seed
+    faint, no smoothing; over the eval scores' last 20% of steps a band, the 95% t interval over
+    seeds at each evaluation. A narrow panel beside it: each setting's eval score, mean and 95% t
+    CI, as the eval table gives them. The y axis spans those bands and bars and the reference lines
+    near them (zoomed_range); a line beyond it is named in the legend. counts: the legend's seed
+    count per setting, as drawn_runs gives it."""
+    fig, (ax, side) = plt.subplots(1, 2, figsize=(10.5, 4.6), sharey=True,
+                                   gridspec_kw=dict(width_ratios=[5, 1.2]))
+    curves = {setting: seed_curves(evals[setting]) for setting in sorted(evals, key=setting_order)}
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
-    ax.axvspan((1 - EVAL_LAST) * end, end, color="0.9", zorder=0,
-               label=f"eval score: last {EVAL_LAST:.0%} of steps")
-    for (name, by_seed), style in zip((references or {}).items(), (":", "-.")):
-        seeds = sorted(set().union(*evals.values()))  # the drawn seeds' evaluation episodes
+    window_start = (1 - EVAL_LAST) * end
+    scores = eval_scores(evals)
+    bars = {}
+    for setting, values in scores.items():
+        if len(values) > 1:
+            bars[setting] = t_interval(values)
+        else:
+            bars[setting] = (values[0], values[0])
+    shown = []
+    for setting, (steps, _, mean, low, high) in curves.items():
+        inside = steps > window_start
+        shown += list(mean[inside]) + list(low[inside]) + list(high[inside]) + list(bars[setting])
+    seeds = sorted(set().union(*evals.values()))  # the drawn seeds' evaluation episodes
+    levels = {}
+    for name, by_seed in (references or {}).items():
         values = [by_seed[seed] for seed in seeds if seed in by_seed]
         if values:
-            ax.axhline(np.mean(values), color="k", lw=1, ls=style,
-                       label=f"{name}: {np.mean(values):.3g}")
+            levels[name] = float(np.mean(values))
+    lines = dict(levels)
+    if took_off is not None:
+        lines["took off"] = took_off
+    bottom, top, within = zoomed_range(shown, lines)
+    close = overlaps(curves, top - bottom)
+    for place, (setting, (steps, stack, mean, low, high)) in enumerate(curves.items()):
+        line = style(setting)
+        for values in stack:
+            ax.plot(steps, values, color=line["color"], lw=0.5, alpha=0.3, zorder=1)
+        inside = steps > window_start
+        if len(stack) > 1:
+            ax.fill_between(steps[inside], low[inside], high[inside], color=line["color"],
+                            alpha=0.15, lw=0, zorder=2)
+        name = f"{label(setting)} ({counts[setting]}"
+        if close[setting]:
+            name += "; overlaps " + ", ".join(label(other) for other in close[setting])
+        ax.plot(steps, mean, **line, ms=4, label=name + ")")
+        low_bar, high_bar = bars[setting]
+        score = np.mean(scores[setting])
+        side.errorbar(place, score, yerr=[[score - low_bar], [high_bar - score]],
+                      color=line["color"], marker=line["marker"], ms=6, capsize=3, lw=1.4,
+                      zorder=line["zorder"])
+    side.set_xticks(range(len(curves)), [label(setting) for setting in curves], rotation=90,
+                    fontsize=7)
+    side.set_xlim(-0.7, len(curves) - 0.3)
+    side.set_title("eval score:\nmean, 95% t CI", fontsize=8)
+    ax.axvspan(window_start, end, color="0.92", zorder=0,
+               label=f"eval score: last {EVAL_LAST:.0%} of {STEP_UNITS[task]}")
+    controllers = {REFERENCES[key]: key for key in REFERENCES}
+    for name, level in levels.items():
+        line = REFERENCE_STYLES[controllers[name]]
+        if name in within:
+            ax.axhline(level, **line, zorder=2.5, label=f"{name}: {level:.3g}")
+            side.axhline(level, **line, zorder=2.5)
+            continue
+        # only its legend entry: drawing it would squash the settings' differences
+        where = "above"
+        if level < bottom:
+            where = "below"
+        ax.plot([], [], **line, label=f"{name}: {level:.3g}, {where} the axis")
     if took_off is not None:  # the take-off table's threshold
-        ax.axhline(took_off, color="0.4", lw=0.8, ls="--",
-                   label=f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g})")
+        name = f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g})"
+        if "took off" not in within:
+            name += ", off the axis"
+        ax.axhline(took_off, **TOOK_OFF_STYLE, zorder=2.5, label=name)
+    ax.set_ylim(bottom, top)
     name = TASKS[task][0].replace(".png", "_eval.png")
     ylabel = {"tetris": "greedy lines per game",
               "arm_episodic": "success ratio (deterministic policy)",
               "arm_continuing": "paths per episode (deterministic policy)"}[task]
     if cap and task == "arm_continuing":
         ylabel = f"paths per episode, cut at {cap:,} steps\n(deterministic policy)"
-    ax.set(xlabel="env steps", ylabel=ylabel)
-    ax.set_title(f"{figure_title(TASKS[task][0], task, 'evaluation episodes')}: each seed thin, "
-                 "mean bold, no smoothing", fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    step_axis(ax, task)
+    ax.set_ylabel(ylabel)
+    zoom = (f"y axis: the bands and eval scores of the last {EVAL_LAST:.0%} of "
+            f"{STEP_UNITS[task]} and the reference lines near them")
+    if bottom > 0:
+        zoom += f"; it starts at {bottom:.3g}, not 0 (earlier evaluations run below it)"
+    fig.suptitle(f"{figure_title(TASKS[task][0], task, 'greedy evaluations')}: mean over seeds "
+                 "(seeds faint, no smoothing); band: its 95% t interval over seeds at each "
+                 f"evaluation of the eval score's window\n{zoom}", x=0.01, ha="left", fontsize=8)
+    handles, names = ax.get_legend_handles_labels()
+    side.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.08, 1.0))
     fig.tight_layout()
     fig.savefig(out / name, dpi=120)
     plt.close(fig)
@@ -145,35 +310,47 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
 
 def gamma_figure(task, runs, out):
     """γ1 (and γ2 of adaptive, dashed) against env steps on a log axis: each seed thin, the mean
-    bold; adaptive's legend lists its final γ1 per seed."""
+    bold; adaptive's γ1 mean thickest, with its 95% bootstrap band over seeds and its final value
+    at the right, and each fixed γ thin on top of it, so that one near the meeting point shows."""
     fig, ax = plt.subplots(figsize=(8.5, 4))
-    finals = final_gamma1(runs)
     for setting in sorted(runs, key=setting_order):
-        c = color(setting, runs)
+        line = line_style(setting)
+        adaptive = setting.startswith("adaptive")
+        if setting.startswith("fixed"):
+            line.update(lw=1.2, zorder=6)
         series = [(up["global_step"], up["gamma1"], up["gamma2"])
                   for _, up in runs[setting].values()]
         for step, g1, g2 in series:
-            ax.plot(step, g1, color=c, lw=0.5, alpha=0.5)
-            if setting.startswith("adaptive"):
-                ax.plot(step, g2, color=c, lw=0.5, alpha=0.5, ls="--")
+            ax.plot(step, g1, color=line["color"], lw=0.5, alpha=0.5, zorder=1)
+            if adaptive:
+                ax.plot(step, g2, color=line["color"], lw=0.5, alpha=0.5, ls="--", zorder=1)
         name = label(setting)
-        if setting.startswith("adaptive"):
-            name += " γ1, final per seed: " + ", ".join(f"{g:.3f}"
-                                                         for g in finals[setting].values())
         length = min(len(s[0]) for s in series)
-        ax.plot(series[0][0][:length], np.mean([s[1][:length] for s in series], axis=0), color=c,
-                lw=2, label=name)
-        if setting.startswith("adaptive"):
-            ax.plot(series[0][0][:length], np.mean([s[2][:length] for s in series], axis=0),
-                    color=c, lw=2, ls="--", label=f"{label(setting)} γ2")
+        steps = series[0][0][:length]
+        gamma1 = np.array([s[1][:length] for s in series])
+        mean = gamma1.mean(axis=0)
+        if adaptive:
+            name += f" γ1: mean, 95% band over seeds (final {mean[-1]:.3f})"
+            if len(gamma1) > 1:
+                low, high = bootstrap_ci(gamma1)
+                ax.fill_between(steps, low, high, color=line["color"], alpha=0.25, lw=0, zorder=1)
+            ax.annotate(f"{mean[-1]:.3f}", (steps[-1], mean[-1]), xytext=(6, 0),
+                        textcoords="offset points", va="center", fontsize=7,
+                        color=line["color"], annotation_clip=False)
+        ax.plot(steps, mean, **line, label=name)
+        if adaptive:
+            ax.plot(steps, np.mean([s[2][:length] for s in series], axis=0),
+                    **dict(line, ls="--", lw=2), label=f"{label(setting)} γ2")
     # the discounts meet within the first few percent of a run: a linear axis hides it
-    ax.set_xscale("log")
-    ax.set(xlabel="env steps (log scale)", ylabel="γ",
-           title=figure_title(TASKS[task][2], task, "γ (thin: seeds, bold: mean)"))
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    step_axis(ax, task, log=True)
+    table = TASKS[task][3].split(" (")[0]
+    ax.set(ylabel="γ", title=figure_title(TASKS[task][2], task,
+                                          f"γ (thin: seeds, bold: mean; final γ1 per seed in "
+                                          f"{table})"))
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.04, 1.0))
     fig.tight_layout()
-    # the legend's final γ1 list runs long
-    fig.savefig(out / TASKS[task][2], dpi=120, bbox_inches="tight")
+    fig.savefig(out / TASKS[task][2], dpi=120)
     plt.close(fig)
     return out / TASKS[task][2]
 

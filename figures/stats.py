@@ -120,13 +120,14 @@ def t_quantile(p, df):
 
 
 def t_interval(values, level=0.95):
-    """Student t CI of the mean over seeds: mean ± t_{n-1} sd / sqrt(n). With 5 seeds the
-    percentile bootstrap covers only about 85% where it says 95%; this is the interval the eval
-    tables use."""
+    """Student t CI of the mean over the first axis (the seeds): mean ± t_{n-1} sd / sqrt(n).
+    `values` (S,) or (S, L); returns (low, high) of shape () or (L,). With 5 seeds the percentile
+    bootstrap covers only about 85% where it says 95%; this is the interval the eval tables use."""
     values = np.asarray(values, float)
-    half = (t_quantile(0.5 + level / 2, len(values) - 1) * values.std(ddof=1)
+    mean = values.mean(axis=0)
+    half = (t_quantile(0.5 + level / 2, len(values) - 1) * values.std(axis=0, ddof=1)
             / math.sqrt(len(values)))
-    return values.mean() - half, values.mean() + half
+    return mean - half, mean + half
 
 
 def welch_interval(a, b, level=0.95):

@@ -22,6 +22,8 @@ TASKS = {  # task: (figure of the measure, y label, figure of gamma, paper's tab
     "arm_continuing": ("fig14_continuing_paths.png", "paths per episode",
                        "fig15_continuing_gamma.png", "Table 4 (continuing arm)"),
 }
+# what one env step is in each task, for the figures' step axes: a Tetris step places a piece
+STEP_UNITS = {"tetris": "placements", "arm_episodic": "env steps", "arm_continuing": "env steps"}
 PAPER_MEETING = {"tetris": 0.7214, "arm_episodic": 0.98, "arm_continuing": 0.7591}  # its final γ1
 
 

@@ -571,3 +571,128 @@ def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_pat
     low, high = stats.t_interval([0.5, 1.0])
     assert (f"| straight line (floor, no learning) (2 seeds) | 0.75 [{low:.4g}, {high:.4g}] | – | – | – "
             f"| 0.5, 1 |") in table
+
+
+def kept_figures(monkeypatch):
+    """The figures plots.py draws, kept open instead of closed after saving, in order."""
+    import plots
+    kept = []
+    monkeypatch.setattr(plots.plt, "close", kept.append)
+    return kept
+
+
+def legend_colours(fig):
+    """{legend label: colour of its line} of every legend in `fig`."""
+    import matplotlib.colors
+    found = {}
+    for legend in [ax.get_legend() for ax in fig.axes] + list(fig.legends):
+        if legend is None:
+            continue
+        for handle, text in zip(legend.legend_handles, legend.get_texts()):
+            if hasattr(handle, "get_color"):
+                found[text.get_text()] = matplotlib.colors.to_hex(handle.get_color())
+    return found
+
+
+def test_a_gamma_has_one_colour_whatever_settings_a_figure_has(tmp_path, monkeypatch):
+    """Issue 27: γ = 0.9 had Figure 8's third colour and Figure 14's fourth. Now every γ of the
+    grids has its own colour, the same beside any other settings, apart from adaptive's,
+    increasing's and the reference lines'."""
+    import matplotlib.colors
+    import plots
+    grid_gammas = sorted({float(k[5:]) for by_task in tasks.PAPER.values() for k in by_task
+                          if k.startswith("fixed")} | {0.85})
+    colours = [plots.color(f"fixed{g!r}") for g in grid_gammas]
+    assert len(set(colours)) == len(grid_gammas) == 8
+    others = [plots.color(s) for s in ("adaptive", "adaptive_td", "increasing")]
+    others += [line["color"] for line in plots.REFERENCE_STYLES.values()]
+    assert not set(colours) & set(others)
+    assert plots.color("fixed0.95") == plots.color("fixed0.95", ["fixed0.5", "fixed0.99"])
+    assert plots.color("fixed0.95") not in colours
+    rng = np.random.default_rng(0)
+    grids = {"a": ["adaptive", "fixed0.99", "fixed0.9", "fixed0.5"],
+             "b": ["increasing", "fixed0.9", "fixed0.85", "fixed0.75"]}
+    kept = kept_figures(monkeypatch)
+    for grid, modes in grids.items():
+        for mode in modes:
+            fake_run(tmp_path / grid, "tetris", mode, 1, rng)
+        runs, _, _ = logs.load_task(tmp_path / grid / "tetris")
+        counts = {setting: "1 seed" for setting in runs}
+        plots.curve_figure("tetris", runs, tmp_path, counts=counts)
+        plots.gamma_figure("tetris", runs, tmp_path)
+    first, first_gamma, second, second_gamma = map(legend_colours, kept)
+    want = matplotlib.colors.to_hex(plots.GAMMA_COLORS[0.9])
+    assert first["γ = 0.9 (1 seed)"] == second["γ = 0.9 (1 seed)"] == want
+    assert first_gamma["γ = 0.9"] == second_gamma["γ = 0.9"] == want
+    assert kept[0].axes[0].get_xlabel() == "placements"  # Tetris counts placements
+    assert kept[1].axes[0].get_xlabel() == "placements (log scale)"
+
+
+def test_the_eval_panel_spans_what_the_eval_scores_rest_on():
+    """Figure 12's panel spanned 0-1 for scores between 0.8 and 0.95: the axis now spans the last
+    20%'s means, bands and the reference lines near them, says where it starts if not at 0, and
+    leaves out (but names) a line far above."""
+    import plots
+    bottom, top, within = plots.zoomed_range([0.83, 0.9, 0.95], {"floor": 0.928, "ceiling": 1.0})
+    assert 0.7 < bottom < 0.83 and 1.0 < top < 1.05 and set(within) == {"floor", "ceiling"}
+    bottom, top, within = plots.zoomed_range([0.0, 12.0, 28.0], {"floor": 17.5, "ceiling": 187})
+    assert bottom <= 0 and top < 40 and set(within) == {"floor"}
+    steps = np.arange(1.0, 6.0)
+    same = (steps, None, np.zeros(5), None, None)
+    apart = (steps, None, np.linspace(0, 20, 5), None, None)
+    found = plots.overlaps({"increasing": same, "fixed0.99": same, "fixed0.75": apart}, 30.0)
+    assert found == {"increasing": ["fixed0.99"], "fixed0.99": ["increasing"], "fixed0.75": []}
+
+
+def test_the_eval_figure_draws_bands_bars_and_the_overlap_note(tmp_path, monkeypatch):
+    """Figure 14: each setting's mean with its t band, its eval score with the table's t CI in a
+    panel beside, seeds faint, and two settings on the same line named in the legend."""
+    import plots
+    kept = kept_figures(monkeypatch)
+    steps = np.arange(1, 11) * 100.0
+    evals = {"increasing": {s: (steps, np.zeros(10)) for s in (1, 2, 3)},
+             "fixed0.99": {s: (steps, np.zeros(10)) for s in (1, 2, 3)},
+             "fixed0.75": {s: (steps, np.linspace(0, 20, 10) + s) for s in (1, 2, 3)}}
+    counts = {setting: "3 seeds" for setting in evals}
+    plots.eval_figure("arm_continuing", evals, tmp_path, counts=counts,
+                      references={"grid planner (ceiling, no learning)": {1: 187.0, 2: 187.0}})
+    fig = kept[0]
+    names = list(legend_colours(fig))
+    assert "increasing (3 seeds; overlaps γ = 0.99)" in names
+    assert "grid planner (ceiling, no learning): 187, above the axis" in names
+    main, side = fig.axes
+    assert main.get_xlabel() == "env steps" and main.get_ylim()[1] < 40
+    low, high = stats.t_interval(np.array([np.mean(np.linspace(0, 20, 10)[8:]) + s
+                                           for s in (1, 2, 3)]))
+    bars = [c for c in side.collections if len(c.get_segments())]
+    tops = sorted(max(seg[:, 1].max() for seg in bar.get_segments()) for bar in bars)
+    assert abs(tops[-1] - high) < 1e-9
+
+
+def test_the_console_says_in_a_few_lines_what_was_written(tmp_path, capsys):
+    """Issue 27: the console had a line per seed's final γ1. A line per group of files now, no
+    label twice; --verbose adds the final γ1 of each finished adaptive run under a header."""
+    rng = np.random.default_rng(0)
+    for task, modes in {"tetris": ["adaptive", "fixed0.7"], "arm_continuing": ["adaptive"]}.items():
+        for mode in modes:
+            for seed in (1, 2):
+                fake_run(tmp_path / "data", task, mode, seed, rng)
+                run = tmp_path / "data" / task / f"Env-v0__{mode}__s{seed}"
+                measure = logs.EVAL_MEASURE[task]
+                write_csv(run / "evals.csv", ["global_step", "episode", measure, "train_cpu_s"],
+                          [{"global_step": 1000 * k, "episode": 0, measure: k + seed,
+                            "train_cpu_s": k} for k in (1, 2, 3)])
+                (run / "final.json").write_text("{}")
+    out = tmp_path / "out"
+    mf.main(["--data", str(tmp_path / "data"), "--out", str(out)])
+    printed = capsys.readouterr().out.splitlines()
+    assert len(printed) <= 12 and len(set(printed)) == len(printed)
+    assert not any("γ1" in line for line in printed)
+    heads = [line.split(":")[0] for line in printed]
+    assert len(set(heads)) == len(heads)
+    mf.main(["--data", str(tmp_path / "data"), "--out", str(out), "--verbose"])
+    verbose = capsys.readouterr().out.splitlines()
+    assert verbose[:len(printed)] == printed
+    assert verbose[len(printed)].startswith("final γ1 of each finished adaptive run")
+    assert verbose[len(printed) + 1:] == ["  tetris, adaptive: s1 0.8000, s2 0.8000",
+                                          "  arm_continuing, adaptive: s1 0.8000, s2 0.8000"]
