@@ -6,9 +6,10 @@ Reads the committed runs of the two search grids (figures/data/search_arm_episod
 search_arm_continuing/, made by `grid.py search_arm_episodic` and collected), one folder per
 candidate and seed, and the reference controllers' rows on the same evaluation episodes
 (figures/references.py). Writes `arm_search.md` (the table) and `fig_arm_search.png` (greedy
-score against core-minutes of training for every candidate, with the straight-line floor and the
-planner's ceiling). The score of an evaluation is the success ratio (episodic) or the paths per
-episode (continuing) of its greedy episodes; core-minutes are evals.csv's train_cpu_s.
+score against env steps and against core-minutes of training for every candidate and seed, with
+the straight-line floor and the planner's ceiling). The score of an evaluation is the success
+ratio (episodic) or the paths per episode (continuing) of its greedy episodes; core-minutes are
+evals.csv's train_cpu_s.
 """
 import argparse
 import csv
@@ -125,28 +126,34 @@ def table(task, runs, refs):
 
 
 def figure(data, out):
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(12, 4.2))
+    """Greedy score of every candidate and seed against env steps (top) and core-minutes of
+    training (bottom), a column per task, with the reference controllers' means."""
+    fig, axes = plt.subplots(2, len(TASKS), figsize=(12, 7.5), squeeze=False)
     colours = dict(zip(grid.ARM_CANDIDATES, plt.get_cmap("tab10").colors))
-    for ax, (task, (measure, ylabel, title)) in zip(axes, TASKS.items()):
+    for column, (task, (measure, ylabel, title)) in enumerate(TASKS.items()):
         runs, refs = data[task]
-        for candidate, by_seed in runs.items():
-            for seed, evals in sorted(by_seed.items()):
-                ax.plot([e[1] for e in evals], [e[2] for e in evals], color=colours[candidate],
-                        linestyle=("-", "--", ":")[(seed - 1) % 3],
-                        label=f"{candidate} s{seed}")
-        for controller, style in (("straight_line", "k:"), ("grid_planner", "k--")):
-            if refs[controller]:
-                ax.axhline(np.mean(list(refs[controller].values())), color="k",
-                           linestyle=style[1:], linewidth=1,
-                           label=controller.replace("_", " ") + " (mean over seeds)")
-        ax.set_title(title)
-        ax.set_xlabel("core-minutes of training")
-        ax.set_ylabel(ylabel)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7)
-        else:
-            ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
-    fig.suptitle("Arm-learner search: greedy evaluations against training CPU, goals anywhere")
+        for row, (x_index, xlabel) in enumerate(((0, "env steps"),
+                                                 (1, "core-minutes of training"))):
+            ax = axes[row][column]
+            for candidate, by_seed in runs.items():
+                for seed, evals in sorted(by_seed.items()):
+                    ax.plot([e[x_index] for e in evals], [e[2] for e in evals],
+                            color=colours[candidate], linestyle=("-", "--", ":")[(seed - 1) % 3],
+                            marker=".", label=f"{candidate} s{seed}")
+            for controller, style in (("straight_line", ":"), ("grid_planner", "--")):
+                if refs[controller]:
+                    ax.axhline(np.mean(list(refs[controller].values())), color="k",
+                               linestyle=style, linewidth=1,
+                               label=controller.replace("_", " ") + " (mean over seeds)")
+            ax.set_title(title, fontsize=10)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
+    fig.suptitle("Arm-learner search: greedy evaluations against env steps and training CPU, "
+                 "goals anywhere (line style: seed)")
     fig.tight_layout()
     fig.savefig(out, dpi=110)
     plt.close(fig)
