@@ -59,6 +59,8 @@ ARM_CANDIDATES = {
     # D holds 5 rows per env step
     "wsautoher": [*WORKSPACE, "--autotune-alpha", "--her-relabels", "4", "--buffer-size",
                   "1000000"],
+    # the same with the paper's constant alpha: is the tuned temperature needed?
+    "wsher": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000"],
     "auto": ["--autotune-alpha"],
     "utd2": ["--gradient-steps", "2"],
 }
