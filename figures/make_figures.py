@@ -1,6 +1,6 @@
 """Make the paper's figures and tables from committed run logs (no training here).
 
-    python figures/make_figures.py [--data DIR --out DIR] [--episode-axis] [--readme [PATH]]
+    python figures/make_figures.py [--data DIR --out DIR] [--episode-axis] [--readme [PATH ...]]
                                    [--verbose]
 
 Reads `DATA/<task>/<run>/{episodes,updates}.csv[.gz]` for the three tasks (folders `tetris`,
@@ -31,8 +31,8 @@ A setting has one colour and line style in every figure (plots.py: GAMMA_COLORS,
 
 This script puts together the modules beside it: logs.py reads the runs, stats.py holds the
 intervals, run scores and the coin-flip null model, plots.py draws the figures, tables.py writes
-the tables (and the README's copies of them), claims.py checks the paper's claims, toy.py holds the
-toy examples and tasks.py the tasks' names, settings and the paper's numbers.
+the tables (and their copies in README.md and docs/), claims.py checks the paper's claims, toy.py
+holds the toy examples and tasks.py the tasks' names, settings and the paper's numbers.
 """
 
 import argparse
@@ -48,8 +48,8 @@ from logs import (COIN_FLIP_GROUPS, adaptive_groups, drawn_runs, final_gamma1, l
                   load_task, non_training_share, read_references)
 from plots import coin_flip_figure, curve_figure, eval_figure, gamma_figure, move_order_figure
 from stats import TOOK_OFF, best_mean, coin_flip_groups, eval_scores, move_order_groups
-from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, eval_table,
-                    move_order_table, sync_readme, take_off_table, training_table)
+from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, documents,
+                    eval_table, move_order_table, sync_readme, take_off_table, training_table)
 from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
@@ -143,10 +143,9 @@ def main(argv=None):
                              "(*_episodes.png)")
     parser.add_argument("--verbose", action="store_true",
                         help="also print the final γ1 of each finished adaptive run of the grids")
-    parser.add_argument("--readme", type=Path, nargs="?", const=HERE.parent / "README.md",
-                        default=None,
-                        help="then refresh the README's marked copies of tables.md and pilot.md "
-                             "sections (default file: the repository's README.md)")
+    parser.add_argument("--readme", type=Path, nargs="*", default=None, metavar="PATH",
+                        help="then refresh the marked copies of tables.md and pilot.md sections "
+                             "in these files (default: the repository's README.md and docs/*.md)")
     args = parser.parse_args(argv)
     data = COMMITTED_DATA if args.data is None else args.data
     out = COMMITTED_OUT if args.out is None else args.out
@@ -155,7 +154,7 @@ def main(argv=None):
     if args.out is None and data.resolve() != COMMITTED_DATA.resolve():
         refuse(f"--data {data} needs --out, so the committed figures are not overwritten with "
                "its results")
-    if args.readme and out.resolve() != COMMITTED_OUT.resolve():
+    if args.readme is not None and out.resolve() != COMMITTED_OUT.resolve():
         refuse("--readme copies the tables from figures/ itself, so it goes with the default "
                "--out")
     out.mkdir(parents=True, exist_ok=True)
@@ -218,14 +217,18 @@ def main(argv=None):
               "earlier/tables.md):")
         for line in details:
             print(line)
-    if args.readme:
-        try:
-            readme = args.readme.read_text()
-            args.readme.write_text(sync_readme(readme, HERE.parent))
-        except (OSError, ValueError) as error:
-            raise SystemExit(f"make_figures.py: --readme: {error}")
-        print(f"{args.readme}: refreshed its {len(COPY.findall(readme))} copies of tables.md "
-              "and pilot.md sections")
+    if args.readme is not None:
+        for path in args.readme or documents(HERE.parent):
+            try:
+                text = path.read_text()
+                synced = sync_readme(text, HERE.parent)
+                if synced != text:
+                    path.write_text(synced)
+            except (OSError, ValueError) as error:
+                raise SystemExit(f"make_figures.py: --readme: {path}: {error}")
+            if COPY.search(text):
+                print(f"{path}: refreshed its {len(COPY.findall(text))} copies of tables.md "
+                      "and pilot.md sections")
 
 
 if __name__ == "__main__":

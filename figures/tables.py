@@ -1,7 +1,7 @@
-"""The tables of tables.md (each a markdown section, returned as text) and their copies in the
-README: the paper's Tables 2-4 beside ours, the eval scores, when runs took off, the coin-flip test,
-the order of Eq. 12's moves, the meeting point against c, SAC's δ and what the grids cost. The
-claims table is in claims.py.
+"""The tables of tables.md (each a markdown section, returned as text) and their copies in
+README.md and docs/: the paper's Tables 2-4 beside ours, the eval scores, when runs took off, the
+coin-flip test, the order of Eq. 12's moves, the meeting point against c, SAC's δ and what the
+grids cost. The claims table is in claims.py.
 """
 
 import json
@@ -336,8 +336,8 @@ def cost_table(data):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
-# a README block that make_figures.py --readme refreshes: its head (naming the file and section),
-# the stale copy, its tail
+# a block of README.md or docs/*.md that make_figures.py --readme refreshes: its head (naming the
+# file and section), the stale copy, its tail
 COPY = re.compile(r'(<!-- copied by make_figures\.py --readme from (\S+), "([^"]+)" -->\n)'
                   r'(.*?)(<!-- end of copy -->)', re.S)
 
@@ -356,6 +356,11 @@ def markdown_section(text, heading):
             break
         body.append(line)
     return "\n".join(body).strip("\n") + "\n"
+
+
+def documents(root):
+    """The files that hold marked copies: README.md and docs/*.md under `root` (the repository)."""
+    return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
 
 
 def sync_readme(text, root):

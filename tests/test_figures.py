@@ -546,12 +546,18 @@ def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path
 
 
 def test_the_readme_tables_are_copies_of_the_committed_tables():
-    """Every marked table in README.md is word for word the section of tables.md or pilot.md it names:
-    run `python figures/make_figures.py --readme` after collecting runs."""
-    readme = (ROOT / "README.md").read_text()
-    assert tables.COPY.search(readme), "README.md has no copied tables"
-    assert tables.sync_readme(readme, ROOT) == readme, (
-        "README.md is behind figures/: run make_figures.py --readme")
+    """Every marked table in README.md and docs/*.md is word for word the section of tables.md or
+    pilot.md it names: run `python figures/make_figures.py --readme` after collecting runs."""
+    files = tables.documents(ROOT)
+    assert ROOT / "README.md" in files and ROOT / "docs" / "results.md" in files
+    copies = {path.relative_to(ROOT).as_posix(): tables.COPY.findall(path.read_text())
+              for path in files}
+    assert copies["README.md"], "README.md has no copied tables (the claims table)"
+    assert copies["docs/results.md"], "docs/results.md has no copied tables"
+    for path in files:
+        text = path.read_text()
+        assert tables.sync_readme(text, ROOT) == text, (
+            f"{path.relative_to(ROOT)} is behind figures/: run make_figures.py --readme")
 
 
 def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_path):
