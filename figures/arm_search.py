@@ -26,10 +26,9 @@ import grid  # noqa: E402  (this folder: the candidates' flags)
 from logs import reference_scores  # noqa: E402  (this folder: the reference controllers' logs)
 
 HERE = Path(__file__).resolve().parent
-TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)",
-                                 "episodic arm, γ = 0.98"),
-         "search_arm_continuing": ("paths", "paths per episode (greedy)",
-                                   "continuing arm, γ = 0.75")}
+TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm"),
+         "search_arm_continuing": ("paths", "paths per episode (greedy)", "continuing arm")}
+MAIN_GAMMA = {"search_arm_episodic": "0.98", "search_arm_continuing": "0.75"}
 MARKS = (15, 60)  # core-minutes at which the table reads each run
 BASELINE = "base"  # sac_adg.py's defaults: its cost per env step is 1x
 
@@ -44,7 +43,7 @@ def read_evals(run):
 
 
 def load(folder, measure):
-    """{candidate: {seed: [(step, core-minutes, score)]}} of a search grid's runs."""
+    """{(candidate, gamma): {seed: [(step, core-minutes, score)]}} of a search grid's runs."""
     runs = {}
     if not Path(folder).is_dir():
         return runs
@@ -53,12 +52,13 @@ def load(folder, measure):
             continue
         name, seed = run.name.rsplit("__s", 1)
         candidate = name.split("__")[-1]
+        gamma = name.split("__")[1].removeprefix("fixed")
         evals = []
         for step, rows in sorted(read_evals(run).items()):
             minutes = max(float(row["train_cpu_s"]) for row in rows) / 60
             score = float(np.mean([float(row[measure]) for row in rows]))
             evals.append((step, minutes, score))
-        runs.setdefault(candidate, {})[int(seed)] = evals
+        runs.setdefault((candidate, gamma), {})[int(seed)] = evals
     return runs
 
 
@@ -99,29 +99,32 @@ def fmt(value, digits=2):
 def table(task, runs, refs):
     measure_name = TASKS[task][1]
     lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
-             "| candidate | differs from today's defaults | cost per step | seed | at 15 "
-             "core-min | at 60 core-min | last (steps, core-min) | took off (step, core-min) |",
-             "|---|---|---|---|---|---|---|---|"]
-    base_costs = [cost_per_step(e) for e in runs.get(BASELINE, {}).values()]
-    for candidate in [c for c in grid.ARM_CANDIDATES if c in runs]:
+             "| candidate | γ | differs from the learner before the search | CPU per step vs "
+             "base's run | seed | at 15 core-min | at 60 core-min | last (steps, core-min) | "
+             "took off (step, core-min) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    base_costs = [cost_per_step(e) for e in runs.get((BASELINE, MAIN_GAMMA[task]), {}).values()]
+    for key in sorted(runs, key=lambda key: (key[1] != MAIN_GAMMA[task], key[1],
+                                             list(grid.ARM_CANDIDATES).index(key[0]))):
+        candidate, gamma = key
         flags = " ".join(grid.ARM_CANDIDATES[candidate]) or "nothing"
-        costs = [cost_per_step(e) for e in runs[candidate].values()]
+        costs = [cost_per_step(e) for e in runs[key].values()]
         relative = "–"
         if base_costs:
             relative = f"{np.mean(costs) / np.mean(base_costs):.2f}×"
-        for seed, evals in sorted(runs[candidate].items()):
+        for seed, evals in sorted(runs[key].items()):
             step, minutes, score = evals[-1]
             off = took_off(evals, refs["straight_line"].get(seed))
             off_text = "not yet"
             if off:
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
-            lines.append(f"| {candidate} | `{flags}` | {relative} | {seed} | "
+            lines.append(f"| {candidate} | {gamma} | `{flags}` | {relative} | {seed} | "
                          f"{fmt(at_minutes(evals, MARKS[0]))} | {fmt(at_minutes(evals, MARKS[1]))}"
                          f" | {score:.2f} ({step:,}, {minutes:.0f}) | {off_text} |")
     for controller, label in (("straight_line", "straight line (floor)"),
                               ("grid_planner", "grid planner (ceiling)")):
         for seed, score in sorted(refs[controller].items()):
-            lines.append(f"| {label} | no learning | – | {seed} | | | {score:.2f} | |")
+            lines.append(f"| {label} | – | no learning | – | {seed} | | | {score:.2f} | |")
     return lines
 
 
@@ -135,11 +138,14 @@ def figure(data, out):
         for row, (x_index, xlabel) in enumerate(((0, "env steps"),
                                                  (1, "core-minutes of training"))):
             ax = axes[row][column]
-            for candidate, by_seed in runs.items():
+            for (candidate, gamma), by_seed in runs.items():
                 for seed, evals in sorted(by_seed.items()):
+                    marker = "."
+                    if gamma != MAIN_GAMMA[task]:
+                        marker = "x"
                     ax.plot([e[x_index] for e in evals], [e[2] for e in evals],
                             color=colours[candidate], linestyle=("-", "--", ":")[(seed - 1) % 3],
-                            marker=".", label=f"{candidate} s{seed}")
+                            marker=marker, label=f"{candidate} γ {gamma} s{seed}")
             for controller, style in (("straight_line", ":"), ("grid_planner", "--")):
                 if refs[controller]:
                     ax.axhline(np.mean(list(refs[controller].values())), color="k",

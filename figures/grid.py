@@ -104,10 +104,12 @@ GRIDS = {
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
-                                gammas=["0.98"], variants=ARM_CANDIDATES,
+                                # 0.99: issue 25's check of the best candidate (--gammas 0.99)
+                                gammas=["0.98", "0.99"], variants=ARM_CANDIDATES,
                                 args=["--eval-every", "10000", "--eval-episodes", "50"]),
     "search_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
-                                  total_steps=300_000, gammas=["0.75"], variants=ARM_CANDIDATES,
+                                  total_steps=300_000, gammas=["0.75", "0.99"],
+                                  variants=ARM_CANDIDATES,
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000"]),
 }

@@ -31,6 +31,7 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     task = tmp_path / "search_arm_episodic"
     fake_run(task / "PlanarArm-v0__fixed0.98__base__s1", [0, 1, 2, 2, 2, 2, 2, 2], 300)  # 5 min each
     fake_run(task / "PlanarArm-v0__fixed0.98__utd2__s1", [0, 2, 4, 4], 600)  # twice the cost
+    fake_run(task / "PlanarArm-v0__fixed0.99__utd2__s1", [0, 0, 4], 600)  # the gamma 0.99 check
     for controller, k in (("straight_line", 2), ("grid_planner", 4)):
         references.write_rows(task / "references" / f"{controller}__s1.csv",
                               [[e, 2 * (e < k), int(e < k), int(e >= k), int(e < k), 50, False]
@@ -38,12 +39,16 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     runs = arm_search.load(task, "goal_reached")
     refs = arm_search.floor_and_ceiling(task, "goal_reached")
     assert refs == {"straight_line": {1: 0.5}, "grid_planner": {1: 1.0}}
-    assert arm_search.at_minutes(runs["base"][1], 15) == 0.5  # the evaluation at 15 core-min
-    assert arm_search.at_minutes(runs["base"][1], 60) is None  # the run stopped at 40
-    assert arm_search.took_off(runs["utd2"][1], 0.5) == (20_000, 20.0)
+    base = runs[("base", "0.98")][1]
+    assert arm_search.at_minutes(base, 15) == 0.5  # the evaluation at 15 core-min
+    assert arm_search.at_minutes(base, 60) is None  # the run stopped at 40
+    assert arm_search.took_off(runs[("utd2", "0.98")][1], 0.5) == (20_000, 20.0)
     lines = arm_search.table("search_arm_episodic", runs, refs)
-    utd2 = next(line for line in lines if line.startswith("| utd2"))
+    utd2 = next(line for line in lines if line.startswith("| utd2 | 0.98"))
     assert "| 2.00× |" in utd2 and "| 20,000, 20 |" in utd2
+    check = next(line for line in lines if line.startswith("| utd2 | 0.99"))
+    assert "| 30,000, 30 |" in check
+    assert lines.index(check) > lines.index(utd2)  # the task's own gamma first
     assert any(line.startswith("| grid planner (ceiling)") and "| 1.00 |" in line for line in lines)
 
 
