@@ -61,6 +61,9 @@ ARM_CANDIDATES = {
                   "1000000"],
     # the same with the paper's constant alpha: is the tuned temperature needed?
     "wsher": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000"],
+    # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged
+    "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
+                   "--max-episode-steps", "200"],
     "auto": ["--autotune-alpha"],
     "utd2": ["--gradient-steps", "2"],
 }
