@@ -84,6 +84,13 @@ def took_off(evals, floor):
     return None
 
 
+def last_fifth(evals):
+    """The mean score of the evaluations in the run's last 20% of steps (the grids' eval score,
+    here of however far the run went)."""
+    last_step = evals[-1][0]
+    return float(np.mean([score for step, _, score in evals if step >= 0.8 * last_step]))
+
+
 def cost_per_step(evals):
     """Training CPU seconds per env step, from the last evaluation."""
     step, minutes, _ = evals[-1]
@@ -101,8 +108,8 @@ def table(task, runs, refs):
     lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
              "| candidate | γ | differs from the learner before the search | CPU per step vs "
              "base's run | seed | at 15 core-min | at 60 core-min | last (steps, core-min) | "
-             "took off (step, core-min) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "eval score: mean of the last 20% of steps | took off (step, core-min) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     base_costs = [cost_per_step(e) for e in runs.get((BASELINE, MAIN_GAMMA[task]), {}).values()]
     for key in sorted(runs, key=lambda key: (key[1] != MAIN_GAMMA[task], key[1],
                                              list(grid.ARM_CANDIDATES).index(key[0]))):
@@ -120,11 +127,13 @@ def table(task, runs, refs):
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
             lines.append(f"| {candidate} | {gamma} | `{flags}` | {relative} | {seed} | "
                          f"{fmt(at_minutes(evals, MARKS[0]))} | {fmt(at_minutes(evals, MARKS[1]))}"
-                         f" | {score:.2f} ({step:,}, {minutes:.0f}) | {off_text} |")
+                         f" | {score:.2f} ({step:,}, {minutes:.0f}) | {last_fifth(evals):.2f} | "
+                         f"{off_text} |")
     for controller, label in (("straight_line", "straight line (floor)"),
                               ("grid_planner", "grid planner (ceiling)")):
         for seed, score in sorted(refs[controller].items()):
-            lines.append(f"| {label} | – | no learning | – | {seed} | | | {score:.2f} | |")
+            lines.append(f"| {label} | – | no learning | – | {seed} | | | {score:.2f} | "
+                         f"{score:.2f} | |")
     return lines
 
 
