@@ -60,20 +60,21 @@ class ArmEnv(gym.Env):
     `Box(-1, 1, (n_links,), float32)`: the change of each joint in units of `beta`. Actions
     outside [-1, 1] are clipped; NaN or infinite entries, or an array that does not hold
     `n_links` numbers, raise `ValueError`. Transition (paper, section 5.2), then clipped to the
-    joint limits [-pi, pi] (no wrap-around):
+    joint limits [-pi, pi] (no wrap-around; see elbow_limit):
 
         q_{t+1} = q_t + beta * a_t + eps_t,    eps_t ~ N(0, noise_std^2 I)
 
     ## Observation Space
-    `observation="joints"` (default): `Box(float32)` of shape `(3 * n_links,)`,
-    `[cos q, sin q, (q_goal - q) / pi]`. cos/sin lie in [-1, 1]; the goal offset lies in
-    [-2, 2] since both q and q_goal are in [-pi, pi]. cos/sin give the arm's pose (where the
-    links are, hence where the obstacles are) and the offset tells the policy which way and how
-    far to move.
-    `observation="workspace"`: shape `(8 * n_links,)`, the same followed by `q / pi` (which side
-    of the joint stop at +-pi the arm is on: cos/sin alone put -pi + e next to pi - e) and the
-    workspace positions of the link ends, `(x, y) / reach` for each link of the current pose and
-    of the goal pose, so that a network sees where the links are relative to the obstacles.
+    `observation="workspace"` (default): `Box(float32)` of shape `(8 * n_links,)`,
+    `[cos q, sin q, (q_goal - q) / pi, q / pi, link ends of q, link ends of q_goal]`. cos/sin
+    lie in [-1, 1]; the goal offset lies in [-2, 2] since both q and q_goal are in [-pi, pi]; it
+    tells the policy which way and how far to move. `q / pi` says which side of the joint stop
+    at +-pi the arm is on (cos/sin alone put -pi + e next to pi - e). The link ends are the
+    workspace positions `(x, y) / reach` of the end of each link, for the current pose and for
+    the goal pose, so that a network sees where the links are relative to the obstacles (the
+    arm-learner search, figures/arm_search.md, learned with them).
+    `observation="joints"`: shape `(3 * n_links,)`, the first three parts alone,
+    `[cos q, sin q, (q_goal - q) / pi]` (the default before the search).
 
     ## Rewards
     * Goal reached, `||q_{t+1} - q_goal||_2 <= beta` (Euclidean norm in joint space, radians;
@@ -107,7 +108,7 @@ class ArmEnv(gym.Env):
     ## Arguments
     `ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
     max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=None,
-    observation="joints", render_mode=None)`
+    observation="workspace", elbow_limit=None, render_mode=None)`
 
     * `mode="episodic"`: "episodic" or "continuing" (see above).
     * `n_links=2`: two links make the smallest arm whose joint space has real detours around
@@ -135,7 +136,12 @@ class ArmEnv(gym.Env):
       (a straight joint-space path then meets an obstacle about half the time, so the task
       needs planning). A number (rad, > 4 * beta) keeps goals that near: the earlier default
       1.0 made a straight path collide in about 4% of paths.
-    * `observation="joints"`: or "workspace" (see Observation Space).
+    * `observation="workspace"`: or "joints" (see Observation Space).
+    * `elbow_limit=None`: every joint turns in [-pi, pi]. A number (rad, in (0, pi]) stops the
+      joints after the first at +-elbow_limit, as a real arm's elbow stop would: below about 1.81
+      rad it removes the fold (|q2| >= 1.81), where the forearm lies over the upper arm and no
+      shoulder angle touches an obstacle (links do not collide with each other). Not in the
+      paper; figures/arm_probe.py measures what it changes.
     * `render_mode=None`: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     ## Info
@@ -158,7 +164,8 @@ class ArmEnv(gym.Env):
     # dwarfs beta
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
-                 obstacles=None, max_goal_distance=None, observation="joints", render_mode=None):
+                 obstacles=None, max_goal_distance=None, observation="workspace",
+                 elbow_limit=None, render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         _require(_is_int(n_links) and n_links >= 1, "n_links must be an integer >= 1", n_links)
@@ -173,6 +180,8 @@ class ArmEnv(gym.Env):
         _require(_is_int(max_episode_steps) and max_episode_steps >= 0,
                  "max_episode_steps must be None (the mode's default), 0 (no time limit of the "
                  "env's own) or an integer >= 1", max_episode_steps)
+        _require(elbow_limit is None or (_is_real(elbow_limit) and 0 < elbow_limit <= math.pi),
+                 "elbow_limit must be None or a number of radians in (0, pi]", elbow_limit)
         if observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -202,6 +211,11 @@ class ArmEnv(gym.Env):
         self.render_mode = render_mode
         self.min_goal_distance = float(min_goal_distance)
         self.max_goal_distance = math.inf if max_goal_distance is None else float(max_goal_distance)
+        # each joint's stop: the first joint at +-pi, the others at +-elbow_limit if given
+        self.elbow_limit = elbow_limit
+        self.joint_limits = [JOINT_LIMIT] * n_links
+        if elbow_limit is not None:
+            self.joint_limits = [JOINT_LIMIT] + [float(elbow_limit)] * (n_links - 1)
 
         # departs from section 5.2: actions in [-1, 1], where the paper writes (0, 1), with which
         # q_{t+1} = q_t + beta a_t + eps_t could only move the joints up
@@ -270,7 +284,7 @@ class ArmEnv(gym.Env):
     def _sample_free(self, away_from=None):
         """A uniform collision-free q in the joint limits; with away_from, one whose distance from
         it lies in [min_goal_distance, max_goal_distance] (rejection sampling)."""
-        rng, n, lim = self.np_random, self.n_links, JOINT_LIMIT
+        rng, n, limits = self.np_random, self.n_links, self.joint_limits
         shell = away_from is not None and self.max_goal_distance < math.inf
         if shell:  # sample the shell itself: far fewer rejections than drawing from the whole box
             lo, hi = self.min_goal_distance ** n, self.max_goal_distance ** n
@@ -283,10 +297,10 @@ class ArmEnv(gym.Env):
                     continue
                 r = (lo + (hi - lo) * rng.random()) ** (1.0 / n)
                 q = [c + r * x / norm for c, x in zip(away_from, d.tolist())]
-                if max(abs(x) for x in q) > lim:
+                if any(abs(x) > limit for x, limit in zip(q, limits)):
                     continue
             else:
-                q = rng.uniform(-lim, lim, n).tolist()
+                q = rng.uniform(-np.array(limits), np.array(limits), n).tolist()
                 if away_from is not None and math.dist(q, away_from) < self.min_goal_distance:
                     continue
             if not self._place(q):
@@ -382,15 +396,15 @@ class ArmEnv(gym.Env):
                     "you receive 'terminated = True' or 'truncated = True' -- any further steps "
                     "are undefined behavior.")
             self._steps_beyond_end += 1
-        beta, lim = self.beta, JOINT_LIMIT
+        beta = self.beta
         if self.noise_std > 0.0:
             eps = (self.noise_std * self.np_random.standard_normal(self.n_links)).tolist()
         else:
             eps = [0.0] * self.n_links
         # Paper, section 5.2: q_{t+1} = q_t + beta * a_t + eps_t (action clipped to the Box, the
         # result clipped to the joint limits).
-        q = [min(max(qi + beta * min(max(ai, -1.0), 1.0) + ei, -lim), lim)
-             for qi, ai, ei in zip(self._q, a, eps)]
+        q = [min(max(qi + beta * min(max(ai, -1.0), 1.0) + ei, -limit), limit)
+             for qi, ai, ei, limit in zip(self._q, a, eps, self.joint_limits)]
         self._q = q
         self._steps += 1
         collision = self._place(q)

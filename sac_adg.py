@@ -43,7 +43,8 @@ class Args:
     total_steps: int | None = arg(60_000, "env steps (= gradient steps after learning starts; "
                                           "resume: the run's own)")
     learning_starts: int = arg(2_000, "uniform-random steps that fill the buffer before updates")
-    buffer_size: int = arg(100_000, "replay capacity (transitions)")
+    buffer_size: int = arg(1_000_000, "replay capacity (rows: a transition and its hindsight "
+                                      "copies)")
     batch_size: int = arg(128, "transitions per gradient step (M of A2 line 4)")
     hidden: str = arg("128,128", "hidden layer sizes of every net, comma-separated")
     policy_lr: float = arg(3e-4, "Adam learning rate of the policy")
@@ -52,9 +53,10 @@ class Args:
     autotune_alpha: bool = arg(False, "tune alpha toward an entropy of -dim(A) (Haarnoja et al. "
                                       "2019; not in the paper), starting from --alpha")
     gradient_steps: int = arg(1, "gradient steps per env step after learning starts")
-    her_relabels: int = arg(0, "arm ids: hindsight copies of each transition stored in D, goals "
-                               "taken from poses the arm reached later (Andrychowicz et al. "
-                               "2017; not in the paper; 0: none)")
+    her_relabels: int | None = arg(None, "hindsight copies of each transition stored in D, goals "
+                                         "taken from poses the arm reached later (Andrychowicz "
+                                         "et al. 2017; not in the paper): None: 4 on the arm "
+                                         "ids, 0 elsewhere; 0: the paper's replay")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. "
                              "2018; not in the paper)")
     tau: float = arg(0.005, "Polyak rate of the target V nets (not in the paper)")
@@ -116,7 +118,7 @@ def check_args(args):
                         f"{args.buffer_size}")
     if not (args.alpha >= 0 and 0 <= args.eval_every < math.inf and 0 < args.tau <= 1):
         raise UserError("need --alpha >= 0, --eval-every >= 0 and 0 < --tau <= 1")
-    if not 0 <= args.her_relabels < 1000:
+    if args.her_relabels is not None and not 0 <= args.her_relabels < 1000:
         raise UserError(f"--her-relabels must be an integer in [0, 1000), got "
                         f"{args.her_relabels}")
     if args.her_relabels and args.env_id not in ARM_IDS:
@@ -137,6 +139,15 @@ def check_args(args):
     if not isinstance(env_kwargs, dict):
         raise UserError(f"--env-kwargs must be a JSON object like '{{\"noise_std\": 0.1}}', "
                         f"got {args.env_kwargs!r}")
+
+
+def hindsight_copies(args):
+    """--her-relabels as a number: the value given, or (None) 4 on the arm ids and 0 elsewhere."""
+    if args.her_relabels is not None:
+        return args.her_relabels
+    if args.env_id in ARM_IDS:
+        return 4
+    return 0
 
 
 def parse_args(argv=None):
@@ -476,6 +487,7 @@ def train(args):
     low = env.action_space.low.astype(np.float32)
     high = env.action_space.high.astype(np.float32)
     hidden = [int(size) for size in args.hidden.split(",")]
+    relabels = hindsight_copies(args)
     n_sets = 1  # critic sets, one per discount: two to adapt
     if mode == "adaptive":
         n_sets = 2
@@ -536,21 +548,21 @@ def train(args):
                 action = state.np_rng.uniform(low, high).astype(np.float32)
             else:
                 action = actor.act(state.obs)
-            if args.her_relabels:
+            if relabels:
                 pose = env.unwrapped.q  # the pose and goal this step starts from
                 goal = env.unwrapped.q_goal
             next_obs, reward, terminated, truncated, info = env.step(action)
             row = replay_row(state.obs, action, reward, terminated, next_obs)
             state.replay[state.stored % args.buffer_size] = row
             state.stored += 1
-            if args.her_relabels:
+            if relabels:
                 # departs from Algorithm A2 line 4: D also holds hindsight copies (goal
                 # relabelling, Andrychowicz et al. 2017), where the paper stores what happened
                 state.segment.append((pose, action, env.unwrapped.q, info["collision"]))
                 segment_over = terminated or truncated or info["goal_reached"]
                 if segment_over:
-                    copies = hindsight_rows(state.segment, goal, env.unwrapped,
-                                            args.her_relabels, state.np_rng)
+                    copies = hindsight_rows(state.segment, goal, env.unwrapped, relabels,
+                                            state.np_rng)
                     for copy_row in copies:
                         state.replay[state.stored % args.buffer_size] = copy_row
                         state.stored += 1

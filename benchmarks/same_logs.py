@@ -25,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "figures"))
 import compact  # noqa: E402  (figures/: reads .csv.gz, rebuilds train.csv)
+import references  # noqa: E402  (figures/: older sac_adg runs' arguments as today's flags)
 
 TIMINGS = ("sps", "train_cpu_s")
 NOT_PASSED = ("total_steps", "run_dir", "runs_root", "resume", "progress")
@@ -117,7 +118,10 @@ def main(argv=None):
     saved = json.loads((args.committed / "args.json").read_text())
     scratch = Path(tempfile.mkdtemp(prefix="same_logs_"))
     print(f"{args.committed}, {args.total_steps:,} steps:")
-    ours = rerun(ROOT, saved, args.total_steps, scratch / "today")
+    today = saved
+    if "learning_starts" in saved:  # sac_adg: older runs' changed defaults spelt out
+        today = references.as_today(saved)
+    ours = rerun(ROOT, today, args.total_steps, scratch / "today")
     same = True
     if args.against:
         worktree = scratch / "code"

@@ -106,7 +106,7 @@ def fmt(value, digits=2):
 def table(task, runs, refs):
     measure_name = TASKS[task][1]
     lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
-             "| candidate | γ | differs from the learner before the search | CPU per step vs "
+             "| candidate | γ | its flags (against today's defaults) | CPU per step vs "
              "base's run | seed | at 15 core-min | at 60 core-min | last (steps, core-min) | "
              "eval score: mean of the last 20% of steps | took off (step, core-min) |",
              "|---|---|---|---|---|---|---|---|---|---|"]

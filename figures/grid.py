@@ -49,23 +49,32 @@ import compact  # this folder: the compact logs of long runs
 
 ROOT = Path(__file__).resolve().parents[1]
 WORKSPACE = ["--env-kwargs", '{"observation": "workspace"}']
-# candidates of the arm-learner search: what differs from sac_adg.py's defaults (base: nothing)
+JOINTS = ["--env-kwargs", '{"observation": "joints"}']
+# The learner before the search, as flags: the paper's replay (no hindsight copies), 100k rows
+PAPER_REPLAY = ["--her-relabels", "0", "--buffer-size", "100000"]
+# Candidates of the arm-learner search (issue 25), each spelt out in full against today's
+# sac_adg.py and arm_env.py defaults (HER 4 copies, 1M rows, workspace observation), so that the
+# committed runs stay reproducible: base is the learner before the search.
 ARM_CANDIDATES = {
-    "base": [],
-    "ws256auto": [*WORKSPACE, "--hidden", "256,256", "--batch-size", "256", "--autotune-alpha"],
-    "ws": WORKSPACE,
-    "wsauto": [*WORKSPACE, "--autotune-alpha"],
+    "base": [*JOINTS, *PAPER_REPLAY],
+    "ws256auto": [*WORKSPACE, "--hidden", "256,256", "--batch-size", "256", "--autotune-alpha",
+                  *PAPER_REPLAY],
+    "ws": [*WORKSPACE, *PAPER_REPLAY],
+    "wsauto": [*WORKSPACE, "--autotune-alpha", *PAPER_REPLAY],
+    "auto": [*JOINTS, "--autotune-alpha", *PAPER_REPLAY],
+    "utd2": [*JOINTS, "--gradient-steps", "2", *PAPER_REPLAY],
     # goal relabelling (a departure, docs/departures.md): 4 hindsight copies per transition, so
     # D holds 5 rows per env step
     "wsautoher": [*WORKSPACE, "--autotune-alpha", "--her-relabels", "4", "--buffer-size",
                   "1000000"],
     # the same with the paper's constant alpha: is the tuned temperature needed?
     "wsher": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000"],
+    # issue 25 item 5: an elbow stop below the collision-free fold (|q2| >= 1.81), an env option
+    "wsher_elbow": ["--env-kwargs", '{"observation": "workspace", "elbow_limit": 1.7}',
+                    "--her-relabels", "4", "--buffer-size", "1000000"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
-    "auto": ["--autotune-alpha"],
-    "utd2": ["--gradient-steps", "2"],
 }
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three

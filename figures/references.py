@@ -27,15 +27,27 @@ HERE = Path(__file__).resolve().parent
 COLUMNS = ["episode", "episode_return", "goal_reached", "collision", "paths", "length", "capped"]
 
 
-def run_args(saved):
-    """sac_adg.Args of a run's args.json. Runs made before the paper's goal sampler became the
-    env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away."""
-    names = {field.name for field in dataclasses.fields(sac_adg.Args)}
-    values = {k: v for k, v in saved.items() if k in names}
+def as_today(saved):
+    """A sac_adg run's args.json as today's flags would state it: what older runs took from
+    defaults that have changed since is spelt out. Runs made before the paper's goal sampler became
+    the env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away;
+    runs made before the arm-learner search (no her_relabels) stored no hindsight copies and saw
+    the joints observation."""
+    values = dict(saved)
+    env_kwargs = json.loads(saved["env_kwargs"])
     if "gradient_steps" not in saved:
-        env_kwargs = json.loads(saved["env_kwargs"])
         env_kwargs.setdefault("max_goal_distance", 1.0)
-        values["env_kwargs"] = json.dumps(env_kwargs)
+    if "her_relabels" not in saved:
+        values["her_relabels"] = 0
+        env_kwargs.setdefault("observation", "joints")
+    values["env_kwargs"] = json.dumps(env_kwargs)
+    return values
+
+
+def run_args(saved):
+    """sac_adg.Args of a run's args.json, as today's flags would state it (as_today)."""
+    names = {field.name for field in dataclasses.fields(sac_adg.Args)}
+    values = {k: v for k, v in as_today(saved).items() if k in names}
     return sac_adg.Args(**values)
 
 

@@ -41,7 +41,7 @@ def test_registered_ids_and_reimport(env_id, mode):
 
 
 def test_spaces_and_observation_layout():
-    env = ArmEnv(n_links=3)
+    env = ArmEnv(n_links=3, observation="joints")
     assert env.action_space == gym.spaces.Box(-1, 1, (3,), np.float32)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (9,) and obs.dtype == np.float32 and env.observation_space.contains(obs)
@@ -438,7 +438,8 @@ def test_unbounded_goal_distance_is_the_default():
 def test_workspace_observation():
     """observation="workspace": the joints observation, then q / pi and the link ends of the pose
     and of the goal pose (x, y over the reach), checked by forward kinematics."""
-    env = ArmEnv(observation="workspace")
+    env = ArmEnv()  # the default
+    assert env.observation == "workspace"
     obs, _ = env.reset(seed=3)
     assert obs.shape == (16,) and env.observation_space.contains(obs)
     q, g = env.q, env.q_goal
@@ -470,7 +471,26 @@ def test_make_vec_works_for_both_ids_with_the_spec_time_limit():
     for env_id, limit in (("PlanarArm-v0", 100), ("PlanarArmContinuing-v0", 5000)):
         envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync")
         obs, _ = envs.reset(seed=0)
-        assert obs.shape == (2, 6)
+        assert obs.shape == (2, 16)  # 2 copies of the workspace observation of a 2-link arm
         assert [e.spec.max_episode_steps for e in envs.envs] == [limit, limit]
         envs.step(np.zeros((2, 2), np.float32))
         envs.close()
+
+
+def test_elbow_limit_stops_the_elbow_and_keeps_starts_and_goals_inside():
+    env = ArmEnv(mode="continuing", elbow_limit=1.7)
+    assert env.joint_limits == [np.pi, 1.7]
+    env.reset(seed=4)
+    elbows = []
+    for _ in range(400):
+        assert abs(env.q_goal[1]) <= 1.7
+        env.step(np.array([0.3, 1.0], np.float32))  # the elbow pushed against its stop
+        elbows.append(env.q[1])
+        if env._collided:
+            env.reset()
+            assert abs(env.q[1]) <= 1.7
+    assert max(np.abs(elbows)) == pytest.approx(1.7)
+    assert ArmEnv().joint_limits == [np.pi, np.pi]
+    for bad in (0, -1.0, 4.0, float("nan")):
+        with pytest.raises(ValueError, match="elbow_limit"):
+            ArmEnv(elbow_limit=bad)

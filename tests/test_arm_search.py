@@ -52,9 +52,16 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     assert any(line.startswith("| grid planner (ceiling)") and "| 1.00 |" in line for line in lines)
 
 
-def test_runs_before_the_paper_sampler_default_get_their_near_goals_back():
-    old = {**vars(sac_adg.Args()), "env_kwargs": "{}"}
-    del old["gradient_steps"], old["autotune_alpha"]
-    assert json.loads(references.run_args(old).env_kwargs) == {"max_goal_distance": 1.0}
+def test_older_runs_get_the_defaults_they_were_made_with_back():
+    oldest = {**vars(sac_adg.Args()), "env_kwargs": "{}"}
+    del oldest["gradient_steps"], oldest["autotune_alpha"], oldest["her_relabels"]
+    args = references.run_args(oldest)
+    assert json.loads(args.env_kwargs) == {"max_goal_distance": 1.0, "observation": "joints"}
+    assert args.her_relabels == 0
+    before_search = {**vars(sac_adg.Args()), "env_kwargs": '{"observation": "workspace"}'}
+    del before_search["her_relabels"]
+    args = references.run_args(before_search)
+    assert json.loads(args.env_kwargs) == {"observation": "workspace"} and args.her_relabels == 0
     new = vars(sac_adg.Args())
     assert json.loads(references.run_args(new).env_kwargs) == {}
+    assert references.run_args(new).her_relabels is None
