@@ -128,11 +128,10 @@ def table(runs):
 
 
 def figure(runs, out):
-    """Left: greedy lines against core-minutes, every candidate and seed. Middle and right: the
-    default's greedy and training lines against placements and against core-minutes (training blocks
-    placed on the core-minute axis by interpolating each run's (placements, CPU time) at its
-    evaluations)."""
-    fig, (a, b, c) = plt.subplots(1, 3, figsize=(17, 4.8))
+    """Left: greedy lines against core-minutes, every candidate and seed. Right: the default's
+    greedy and training lines against placements (its core-minutes grow in proportion to them, so
+    a third panel against core-minutes would repeat this one)."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12.5, 4.8))
     colours = dict(zip(CANDIDATES, plt.cm.tab10.colors))
     for name, seeds in runs.items():
         for i, run in enumerate(seeds.values()):
@@ -144,31 +143,21 @@ def figure(runs, out):
           title="Every candidate, every seed (γ = 0.9 unless named)")
     a.legend(fontsize=7, loc="upper left")
     if DEFAULT not in runs:
-        for ax in (b, c):
-            ax.text(0.5, 0.5, f"no run of {DEFAULT} yet", ha="center", transform=ax.transAxes)
+        b.text(0.5, 0.5, f"no run of {DEFAULT} yet", ha="center", transform=b.transAxes)
     for i, (seed, run) in enumerate(sorted(runs.get(DEFAULT, {}).items())):
         # placements, core-minutes, greedy lines
         ev = np.array([(e[0], e[1], e[2]) for e in run["evals"]])
         tr = np.array([(float(r["global_step"]), float(r["lines_mean"]))
                        for r in run["train"] if r["lines_mean"]])
-        tr_minutes = np.interp(tr[:, 0], np.concatenate([[0], ev[:, 0]]),
-                               np.concatenate([[0], ev[:, 1]]))
         style = dict(ls="-" if i == 0 else "--")
         b.plot(ev[:, 0] / 1e6, ev[:, 2], color="tab:orange", marker=".",
                label=f"greedy, seed {seed}", **style)
         b.plot(tr[:, 0] / 1e6, tr[:, 1], color="tab:blue", lw=1,
                label=f"training, seed {seed}", **style)
-        c.plot(ev[:, 1], ev[:, 2], color="tab:orange", marker=".",
-               label=f"greedy, seed {seed}", **style)
-        c.plot(tr_minutes, tr[:, 1], color="tab:blue", lw=1,
-               label=f"training, seed {seed}", **style)
     b.set(xlabel="placements (millions)", ylabel="lines per game",
           title=f"The default ({DEFAULT}) against placements")
-    c.set(xlabel="core-minutes of training", ylabel="lines per game",
-          title=f"The default ({DEFAULT}) against core-minutes")
-    for ax in (b, c):
-        if DEFAULT in runs:
-            ax.legend(fontsize=7, loc="upper left")
+    if DEFAULT in runs:
+        b.legend(fontsize=7, loc="upper left")
     fig.text(0.5, 0.005, "Training (sampled actions): mean over the games that ended in each block "
              "of 10 updates (compact.py's train.csv; 81,920 placements at 64 envs); greedy: mean "
              "of 50 games per evaluation. No other smoothing.", ha="center", fontsize=7)
