@@ -18,6 +18,7 @@ the evaluations, for --steps steps, and reports per run:
 """
 import argparse
 import dataclasses
+import datetime
 import json
 import math
 import sys
@@ -48,7 +49,7 @@ def fold_angle(arm, samples=721):
 
 
 def load_run(folder):
-    """(args, actor, vf) of a run folder, the nets as its checkpoint left them."""
+    """(args, actor, vf, gamma1, steps trained) of a run folder, as its checkpoint left it."""
     saved = json.loads((Path(folder) / "args.json").read_text())
     names = {f.name for f in dataclasses.fields(sac_adg.Args)}
     args = sac_adg.Args(**{k: v for k, v in saved.items() if k in names})
@@ -67,7 +68,7 @@ def load_run(folder):
     actor.load_state_dict(checkpoint["actor"])
     vf = sac_adg.Critics(n_sets, n_obs, hidden)
     vf.load_state_dict(checkpoint["vf"])
-    return args, actor, vf, checkpoint["state"]["gamma1"]
+    return args, actor, vf, checkpoint["state"]["gamma1"], checkpoint["state"]["global_step"]
 
 
 def discounted_returns(rewards, gamma):
@@ -82,7 +83,7 @@ def discounted_returns(rewards, gamma):
 
 def probe(folder, steps):
     """The probe's numbers for one run folder, as a dict."""
-    args, actor, vf, gamma1 = load_run(folder)
+    args, actor, vf, gamma1, trained = load_run(folder)
     env = sac_adg.make_env(args)
     arm = env.unwrapped
     fold = fold_angle(arm)
@@ -131,7 +132,7 @@ def probe(folder, steps):
     if values:
         mean_v = float(np.mean(values))
         mean_return = float(np.mean(returns))
-    result = dict(run=Path(folder).name, gamma1=gamma1, fold=fold, mean_v=mean_v,
+    result = dict(run=Path(folder).name, trained=trained, gamma1=gamma1, fold=fold, mean_v=mean_v,
                   mean_return=mean_return, states=len(values), folded=folded / played,
                   paths_per_1000=1000 * paths / played,
                   episodes=episodes, **{f"end {k}": v / episodes for k, v in endings.items()})
@@ -147,18 +148,23 @@ def main(argv=None):
     for folder in options.runs:
         if not (folder / "checkpoint.pt").exists():
             parser.error(f"{folder} has no checkpoint.pt (a run folder under runs/)")
-    lines = ["| run | gamma1 | steps probed | mean V_psi1(s) | mean discounted return | in the "
+    lines = ["| run | trained (env steps) | gamma1 | steps probed | mean V_psi1(s) | mean discounted return | in the "
              "fold | paths per 1,000 steps | episodes ending in a collision / at the time limit |",
-             "|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|"]
     for folder in options.runs:
         r = probe(folder, options.steps)
-        lines.append(f"| {r['run']} | {r['gamma1']:.3f} | {options.steps:,} | {r['mean_v']:.3f} | "
+        lines.append(f"| {r['run']} | {r['trained']:,} | {r['gamma1']:.3f} | {options.steps:,} | {r['mean_v']:.3f} | "
                      f"{r['mean_return']:.3f} | {r['folded']:.0%} (elbow ≥ {r['fold']:.2f}) | "
                      f"{r['paths_per_1000']:.1f} | {r['end collision']:.0%} / "
                      f"{r['end time limit']:.0%} of {r['episodes']} |")
     print("\n".join(lines))
     if options.out:
-        options.out.write_text("\n".join(lines) + "\n")
+        command = " ".join(["python figures/arm_probe.py", *map(str, options.runs),
+                            "--steps", str(options.steps)])
+        header = [f"Made on {datetime.date.today()} by `{command}` from the runs' checkpoints "
+                  "(run folders are not committed; their logs are, under figures/data/). Each run "
+                  "as its last checkpoint left it.", ""]
+        options.out.write_text("\n".join(header + lines) + "\n")
 
 
 if __name__ == "__main__":
