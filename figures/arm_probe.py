@@ -10,6 +10,7 @@ the evaluations, for --steps steps, and reports per run:
 * V_psi1(s) on the visited states against the discounted return G_t = sum_k gamma^k r_{t+k}
   actually collected from them at the run's gamma1 (states within 5 / (1 - gamma1) steps of a
   time-limit cut are left out, since their return is cut short);
+* the share of steps at a joint stop (within 0.01 rad of +-pi, or of elbow_limit);
 * the share of steps spent in the fold |q2| >= the fold angle, the elbow angle from which no q1
   touches an obstacle (links never collide with each other, so a folded arm is safe anywhere),
   the fold angle computed from the env's own collision check;
@@ -91,6 +92,7 @@ def probe(folder, steps):
     values = []
     returns = []
     folded = 0
+    at_stop = 0  # steps with a joint within 0.01 rad of its stop
     paths = 0
     endings = {"collision": 0, "time limit": 0, "goal (episodic)": 0}
     episodes = 0
@@ -108,6 +110,7 @@ def probe(folder, steps):
             rewards.append(float(reward))
             played += 1
             folded += abs(arm.q[1]) >= fold
+            at_stop += any(abs(x) >= limit - 0.01 for x, limit in zip(arm.q, arm.joint_limits))
             paths += info["goal_reached"]
             done = terminated or truncated
         cut = not terminated  # a time limit, or the probe's own end: the tail's return is short
@@ -134,6 +137,7 @@ def probe(folder, steps):
         mean_return = float(np.mean(returns))
     result = dict(run=Path(folder).name, trained=trained, gamma1=gamma1, fold=fold, mean_v=mean_v,
                   mean_return=mean_return, states=len(values), folded=folded / played,
+                  at_stop=at_stop / played,
                   paths_per_1000=1000 * paths / played,
                   episodes=episodes, **{f"end {k}": v / episodes for k, v in endings.items()})
     return result
@@ -148,13 +152,16 @@ def main(argv=None):
     for folder in options.runs:
         if not (folder / "checkpoint.pt").exists():
             parser.error(f"{folder} has no checkpoint.pt (a run folder under runs/)")
-    lines = ["| run | trained (env steps) | gamma1 | steps probed | mean V_psi1(s) | mean discounted return | in the "
-             "fold | paths per 1,000 steps | episodes ending in a collision / at the time limit |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| run | trained (env steps) | gamma1 | steps probed | mean V_psi1(s) | mean "
+             "discounted return | in the fold | at a joint stop | paths per 1,000 steps | "
+             "episodes ending in a collision / at the "
+             "time limit |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for folder in options.runs:
         r = probe(folder, options.steps)
-        lines.append(f"| {r['run']} | {r['trained']:,} | {r['gamma1']:.3f} | {options.steps:,} | {r['mean_v']:.3f} | "
-                     f"{r['mean_return']:.3f} | {r['folded']:.0%} (elbow ≥ {r['fold']:.2f}) | "
+        lines.append(f"| {r['run']} | {r['trained']:,} | {r['gamma1']:.3f} | {options.steps:,} | "
+                     f"{r['mean_v']:.3f} | {r['mean_return']:.3f} | "
+                     f"{r['folded']:.0%} (elbow ≥ {r['fold']:.2f}) | {r['at_stop']:.0%} | "
                      f"{r['paths_per_1000']:.1f} | {r['end collision']:.0%} / "
                      f"{r['end time limit']:.0%} of {r['episodes']} |")
     print("\n".join(lines))

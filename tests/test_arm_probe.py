@@ -1,0 +1,44 @@
+"""figures/arm_probe.py: its returns by hand, the fold angle against the env's collision check, and
+one probe of a tiny trained run."""
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
+import arm_probe  # noqa: E402
+import sac_adg  # noqa: E402
+from arm_env import ArmEnv  # noqa: E402
+
+
+def test_discounted_returns_by_hand():
+    # G2 = 2, G1 = 0 + 0.5 * 2, G0 = 1 + 0.5 * 1
+    assert arm_probe.discounted_returns([1.0, 0.0, 2.0], 0.5).tolist() == [1.5, 1.0, 2.0]
+
+
+def test_fold_angle_is_where_no_shoulder_angle_collides():
+    assert arm_probe.fold_angle(ArmEnv(obstacles=())) == 0.0  # nothing to touch: any elbow
+    arm = ArmEnv()
+    fold = arm_probe.fold_angle(arm)
+    assert 1.5 < fold < 2.2
+    shoulders = np.linspace(-math.pi, math.pi, 181)
+    assert not any(arm.collides([q1, sign * fold]) for q1 in shoulders for sign in (1, -1))
+    below = fold - 0.02
+    assert any(arm.collides([q1, sign * below]) for q1 in np.linspace(-math.pi, math.pi, 721)
+               for sign in (1, -1))
+
+
+def test_probe_of_a_tiny_run(tmp_path):
+    run_dir = tmp_path / "run"
+    sac_adg.train(sac_adg.Args(env_id="PlanarArmContinuing-v0", gamma="0.9", total_steps=300,
+                               learning_starts=200, hidden="16", batch_size=32, buffer_size=5000,
+                               eval_every=0, run_dir=str(run_dir), progress=False))
+    result = arm_probe.probe(run_dir, 400)
+    assert result["trained"] == 300 and result["gamma1"] == pytest.approx(0.9)
+    for share in ("folded", "at_stop", "end collision", "end time limit"):
+        assert 0.0 <= result[share] <= 1.0
+    assert result["episodes"] >= 1
+    assert result["states"] == 0 or math.isfinite(result["mean_v"])
