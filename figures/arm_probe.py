@@ -18,7 +18,6 @@ the evaluations, for --steps steps, and reports per run:
   time limit.
 """
 import argparse
-import dataclasses
 import datetime
 import json
 import math
@@ -30,6 +29,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+import references  # noqa: E402  (this folder: a run's args.json as today's Args)
 import sac_adg  # noqa: E402
 
 PROBE_SEED = 2_000_000  # probe episode k is seeded seed + PROBE_SEED + k: neither training nor eval
@@ -52,8 +52,7 @@ def fold_angle(arm, samples=721):
 def load_run(folder):
     """(args, actor, vf, gamma1, steps trained) of a run folder, as its checkpoint left it."""
     saved = json.loads((Path(folder) / "args.json").read_text())
-    names = {f.name for f in dataclasses.fields(sac_adg.Args)}
-    args = sac_adg.Args(**{k: v for k, v in saved.items() if k in names})
+    args = references.run_args(saved)  # older runs: the defaults they were made with
     checkpoint = torch.load(Path(folder) / "checkpoint.pt", weights_only=False)
     env = sac_adg.make_env(args)
     n_obs = env.observation_space.shape[0]
