@@ -120,8 +120,8 @@ GRIDS = {
                                 gammas=["0.98", "0.99"], variants=ARM_CANDIDATES,
                                 args=["--eval-every", "10000", "--eval-episodes", "50"]),
     "search_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
-                                  # 0.9: does a longer horizon help the continuing learner?
-                                  total_steps=300_000, gammas=["0.75", "0.9", "0.99"],
+                                  # 0.9, 0.98: does a longer horizon help the continuing learner?
+                                  total_steps=300_000, gammas=["0.75", "0.9", "0.98", "0.99"],
                                   variants=ARM_CANDIDATES,
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000"]),
