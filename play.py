@@ -58,8 +58,13 @@ def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
     import matplotlib.pyplot as plt
     from matplotlib import animation
 
+    import run_folder
     import sac_adg
-    saved = sac_adg.Args(**checkpoint["args"])
+    # a run of an older version: the defaults it was made with (sac_args_as_today), today's for
+    # arguments it did not have
+    fields = vars(sac_adg.Args())
+    made_with = run_folder.sac_args_as_today(checkpoint["args"])
+    saved = sac_adg.Args(**{k: v for k, v in made_with.items() if k in fields})
     env = sac_adg.make_env(saved, render_mode="rgb_array")
     actor = sac_adg.Actor(env.observation_space.shape[0], env.action_space.shape[0],
                           [int(h) for h in saved.hidden.split(",")], env.action_space.low,

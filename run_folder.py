@@ -8,7 +8,9 @@ loops read as Algorithm A1 and A2 do. It holds:
 - `RunFolder`: the folder of one run (args.json, the CSV logs, checkpoint.pt, final.json), a new
   run or a resumed one, and the Ctrl-C / SIGTERM handling that stops a run at a checkpoint;
 - `Stopwatch`: the run's training time, evaluations left out;
-- `evaluation_due`: when the greedy evaluations run.
+- `evaluation_due`: when the greedy evaluations run;
+- `sac_args_as_today`: an older sac_adg.py run's arguments under today's defaults (play.py and
+  figures/ read old runs with it).
 """
 import argparse
 import contextlib
@@ -327,3 +329,20 @@ def run_main(train, parse_args, agent, argv=None):
         sys.exit(2)
     except KeyboardInterrupt:  # Ctrl-C before the loop (in it: catch_stop_signals)
         sys.exit(130)
+
+
+def sac_args_as_today(saved):
+    """A sac_adg run's args.json as today's flags would state it: what older runs took from
+    defaults that have changed since is spelt out. Runs made before the paper's goal sampler became
+    the env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away;
+    runs made before the arm-learner search (no her_relabels) stored no hindsight copies and saw
+    the joints observation."""
+    values = dict(saved)
+    env_kwargs = json.loads(saved["env_kwargs"])
+    if "gradient_steps" not in saved:
+        env_kwargs.setdefault("max_goal_distance", 1.0)
+    if "her_relabels" not in saved:
+        values["her_relabels"] = 0
+        env_kwargs.setdefault("observation", "joints")
+    values["env_kwargs"] = json.dumps(env_kwargs)
+    return values

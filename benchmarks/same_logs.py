@@ -24,8 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "figures"))
+sys.path.insert(0, str(ROOT))
 import compact  # noqa: E402  (figures/: reads .csv.gz, rebuilds train.csv)
-import references  # noqa: E402  (figures/: older sac_adg runs' arguments as today's flags)
+import run_folder  # noqa: E402  (older sac_adg runs' arguments as today's flags)
 
 TIMINGS = ("sps", "train_cpu_s")
 NOT_PASSED = ("total_steps", "run_dir", "runs_root", "resume", "progress")
@@ -120,7 +121,7 @@ def main(argv=None):
     print(f"{args.committed}, {args.total_steps:,} steps:")
     today = saved
     if "learning_starts" in saved:  # sac_adg: older runs' changed defaults spelt out
-        today = references.as_today(saved)
+        today = run_folder.sac_args_as_today(saved)
     ours = rerun(ROOT, today, args.total_steps, scratch / "today")
     same = True
     if args.against:

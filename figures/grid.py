@@ -365,22 +365,22 @@ def main(argv=None):
         sys.exit(2)
 
 
+def check_known(parser, option, given, a_kind, kinds, tasks, known):
+    """One error line for names in `given` (an option's values) that no task of the run knows."""
+    unknown = [name for name in given or [] if name not in known]
+    if unknown:
+        parser.error(f"{option}: {', '.join(unknown)} is not {a_kind} of {', '.join(tasks)} "
+                     f"({kinds}: {', '.join(sorted(known)) or 'none'})")
+
+
 def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
     tasks = list(dict.fromkeys(args.tasks))  # each once, in the order given
-    if args.gammas:
-        known = {gamma for task in tasks for gamma in GRIDS[task]["gammas"]}
-        unknown = [gamma for gamma in args.gammas if gamma not in known]
-        if unknown:
-            parser.error(f"--gammas: {', '.join(unknown)} is not a setting of {', '.join(tasks)} "
-                         f"(settings: {', '.join(sorted(known))})")
-    if args.variants:
-        known = {variant for task in tasks for variant in GRIDS[task].get("variants", {})}
-        unknown = [variant for variant in args.variants if variant not in known]
-        if unknown:
-            parser.error(f"--variants: {', '.join(unknown)} is not a variant of "
-                         f"{', '.join(tasks)} (variants: {', '.join(sorted(known)) or 'none'})")
+    check_known(parser, "--gammas", args.gammas, "a setting", "settings", tasks,
+                {gamma for task in tasks for gamma in GRIDS[task]["gammas"]})
+    check_known(parser, "--variants", args.variants, "a variant", "variants", tasks,
+                {variant for task in tasks for variant in GRIDS[task].get("variants", {})})
     if args.order == "seed":
         # a queue cut short holds every setting of every task at its first seeds
         runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks

@@ -21,33 +21,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import arm_reference  # noqa: E402
+import run_folder  # noqa: E402
 import sac_adg  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 COLUMNS = ["episode", "episode_return", "goal_reached", "collision", "paths", "length", "capped"]
 
 
-def as_today(saved):
-    """A sac_adg run's args.json as today's flags would state it: what older runs took from
-    defaults that have changed since is spelt out. Runs made before the paper's goal sampler became
-    the env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away;
-    runs made before the arm-learner search (no her_relabels) stored no hindsight copies and saw
-    the joints observation."""
-    values = dict(saved)
-    env_kwargs = json.loads(saved["env_kwargs"])
-    if "gradient_steps" not in saved:
-        env_kwargs.setdefault("max_goal_distance", 1.0)
-    if "her_relabels" not in saved:
-        values["her_relabels"] = 0
-        env_kwargs.setdefault("observation", "joints")
-    values["env_kwargs"] = json.dumps(env_kwargs)
-    return values
-
-
 def run_args(saved):
-    """sac_adg.Args of a run's args.json, as today's flags would state it (as_today)."""
+    """sac_adg.Args of a run's args.json, as today's flags would state it
+    (run_folder.sac_args_as_today)."""
     names = {field.name for field in dataclasses.fields(sac_adg.Args)}
-    values = {k: v for k, v in as_today(saved).items() if k in names}
+    values = {k: v for k, v in run_folder.sac_args_as_today(saved).items() if k in names}
     return sac_adg.Args(**values)
 
 

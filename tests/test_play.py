@@ -65,6 +65,28 @@ def test_sac_checkpoint_writes_png_and_gif_beside_it(runs, capsys):
         assert image.n_frames > 2  # an animation, not one frame
 
 
+def test_sac_checkpoint_of_an_older_version_plays_with_the_defaults_it_was_made_with(runs, tmp_path):
+    """A checkpoint from before the arm-learner search (no her_relabels, no gradient_steps in its
+    args) saw the joints observation: play.py must build that actor, not today's default."""
+    old = tmp_path / "old"
+    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    try:
+        sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", total_steps=150, learning_starts=100,
+                                   adapt_every=25, hidden="16", batch_size=32, buffer_size=1000,
+                                   her_relabels=0, env_kwargs='{"observation": "joints", '
+                                   '"max_goal_distance": 1.0}', run_dir=str(old), progress=False))
+    finally:
+        torch.set_num_threads(threads)
+        torch.use_deterministic_algorithms(deterministic)
+    checkpoint = torch.load(old / "checkpoint.pt", weights_only=False)
+    for name in ("her_relabels", "gradient_steps"):
+        del checkpoint["args"][name]
+    checkpoint["args"]["env_kwargs"] = "{}"  # the defaults of then, unstated
+    torch.save(checkpoint, old / "checkpoint.pt")
+    written = play.main([str(old), "--episodes", "1"])
+    assert [Path(p) for p in written] == [old / "play.png", old / "play.gif"]
+
+
 # ---- anything else: one line, exit 2 ----------------------------------------------------------
 def test_nonexistent_path_from_the_shell(tmp_path):
     missing = tmp_path / "no_such_run"
