@@ -141,20 +141,22 @@ def figure(data, out):
     """Greedy score of every candidate and seed against env steps (top) and core-minutes of
     training (bottom), a column per task, with the reference controllers' means."""
     fig, axes = plt.subplots(2, len(TASKS), figsize=(12, 7.5), squeeze=False)
-    colours = dict(zip(grid.ARM_CANDIDATES, plt.get_cmap("tab10").colors))
+    markers = (".", "x", "+", "^")
     for column, (task, (measure, ylabel, title)) in enumerate(TASKS.items()):
         runs, refs = data[task]
         for row, (x_index, xlabel) in enumerate(((0, "env steps"),
                                                  (1, "core-minutes of training"))):
             ax = axes[row][column]
+            # a colour per (candidate, gamma), a marker per gamma, a line style per seed
+            colours = dict(zip(runs, plt.get_cmap("tab10").colors * 2))
+            gammas = grid.GRIDS[task]["gammas"]
             for (candidate, gamma), by_seed in runs.items():
                 for seed, evals in sorted(by_seed.items()):
-                    marker = "."
-                    if gamma != MAIN_GAMMA[task]:
-                        marker = "x"
                     ax.plot([e[x_index] for e in evals], [e[2] for e in evals],
-                            color=colours[candidate], linestyle=("-", "--", ":")[(seed - 1) % 3],
-                            marker=marker, label=f"{candidate} γ {gamma} s{seed}")
+                            color=colours[candidate, gamma],
+                            linestyle=("-", "--", ":")[(seed - 1) % 3],
+                            marker=markers[gammas.index(gamma) % len(markers)],
+                            label=f"{candidate} γ {gamma} s{seed}")
             for controller, style in (("straight_line", ":"), ("grid_planner", "--")):
                 if refs[controller]:
                     ax.axhline(np.mean(list(refs[controller].values())), color="k",
@@ -163,6 +165,8 @@ def figure(data, out):
             ax.set_title(title, fontsize=10)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
+            if measure == "paths":  # the learners' 0-2 paths and the planner's ~200 on one axis
+                ax.set_yscale("symlog", linthresh=1)
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(fontsize=7)
             else:

@@ -3,20 +3,45 @@ claims, checked on the eval scores"."""
 
 import numpy as np
 
-from stats import COIN_MEETING, resolved_difference  # this folder, as the imports below
+from stats import COIN_MEETING, PAIRING_RULE, compare  # this folder, as the imports below
 from tables import fmt_interval
 from tasks import label
 
 
+def reading(comparison):
+    """A comparison's two readings, the one its verdict uses first: "paired −1.9 [−9.7, +5.9] ...
+    (used); unpaired ..."."""
+    c = comparison
+    unpaired = (f"unpaired {c['diff']:+.3g} [{c['welch'][0]:+.3g}, {c['welch'][1]:+.3g}] (Welch; "
+                f"bootstrap [{c['boot'][0]:+.3g}, {c['boot'][1]:+.3g}])")
+    if c["paired_diff"] is None:
+        return unpaired + " (used; no shared seeds to pair)"
+    paired = (f"paired {c['paired_diff']:+.3g} [{c['paired_t'][0]:+.3g}, {c['paired_t'][1]:+.3g}] "
+              f"(t; bootstrap [{c['paired_boot'][0]:+.3g}, {c['paired_boot'][1]:+.3g}]), "
+              f"r = {c['r']:.2f} [{c['r_interval'][0]:+.2f}, {c['r_interval'][1]:+.2f}]")
+    if c["uses"] == "paired":
+        return f"{paired} (used); {unpaired}"
+    return f"{unpaired} (used); {paired}"
+
+
+def used_intervals(comparison):
+    """The two CIs (t or Welch, and bootstrap) of the reading the verdict uses."""
+    if comparison["uses"] == "paired":
+        return comparison["paired_t"], comparison["paired_boot"]
+    return comparison["welch"], comparison["boot"]
+
+
 def claims_table(results):
     """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores
-    {setting: per seed}, final gamma1 {setting: {seed: g}})}. A difference counts as resolved only
-    where its Welch t CI and its bootstrap CI both exclude 0 (resolved_difference); otherwise the
-    verdict says 'not resolved'."""
+    {setting: {seed: score}} (or a list in seed order), final gamma1 {setting: {seed: g}})}. A
+    difference counts as resolved only where both CIs of the reading the pairing rule picks exclude
+    0 (stats.compare); otherwise the verdict says 'not resolved'."""
     lines = ["### The paper's claims, checked on the eval scores", "",
              "Eval score: each finished run's mean over the evaluations in its last 20% of steps. "
-             "A difference is resolved where its 95% Welch t CI and its bootstrap CI over seeds "
-             "both exclude 0; intervals shown are Welch's (differences) and Student t (means). The "
+             f"Each difference is read two ways, and the verdict uses one: {PAIRING_RULE}. It is "
+             "resolved where both 95% CIs of that reading exclude 0 (paired: the t and the "
+             "bootstrap CI of the mean per-seed difference; unpaired: Welch's t and the bootstrap "
+             "CI); means are shown with their Student t CI. The "
              "rules: *beats every fixed γ*, adaptive resolved above each; *near the best*, both "
              "CIs of adaptive − best within ±10% of the best's score; *γ1 meets near the "
              "best*, the fixed γ nearest the mean meeting γ1 is the best or tied with it (not "
@@ -28,22 +53,29 @@ def claims_table(results):
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
     skipped = []
-    for task, (scores, finals) in results.items():
+    for task, (given, finals) in results.items():
+        by_seed = {}
+        for setting, values in given.items():
+            if isinstance(values, dict):
+                by_seed[setting] = values
+            else:  # a list in seed order
+                by_seed[setting] = dict(enumerate(values, 1))
+        scores = {setting: list(values.values()) for setting, values in by_seed.items()}
         fixed = {k: v for k, v in scores.items() if k.startswith("fixed")}
         if "adaptive" not in scores or len(fixed) < 2 or min(map(len, scores.values())) < 2:
             skipped.append(names[task])
             continue
         ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
         best = ranked[0]
-        against = {k: resolved_difference(scores["adaptive"], fixed[k]) for k in ranked}
-        diff, welch, boot, _ = against[best]
+        against = {k: compare(by_seed["adaptive"], by_seed[k]) for k in ranked}
         measured = (f"adaptive {fmt_interval(scores['adaptive'])}; best fixed, {label(best)}, "
                     f"{fmt_interval(fixed[best])}; "
-                    f"adaptive − it {diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}]")
+                    f"adaptive − it: {reading(against[best])}")
         if task == "arm_episodic":
             band = 0.1 * np.mean(fixed[best])
-            # both intervals must lie in the band
-            lo, hi = min(welch[0], boot[0]), max(welch[1], boot[1])
+            # both intervals of the reading used must lie in the band
+            first, second = used_intervals(against[best])
+            lo, hi = min(first[0], second[0]), max(first[1], second[1])
             verdict = ("holds: both CIs lie within ±10% of the best's score"
                        if -band <= lo and hi <= band
                        else "fails: adaptive is more than 10% below the best" if hi < -band
@@ -53,16 +85,16 @@ def claims_table(results):
             lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | "
                          f"{verdict} |")
         else:
-            beaten = [k for k in ranked if against[k][3] > 0]
+            beaten = [k for k in ranked if against[k]["sign"] > 0]
             verdict = ("holds: above every fixed γ" if len(beaten) == len(ranked) else
-                       f"fails: below {label(best)}" if against[best][3] < 0 else
+                       f"fails: below {label(best)}" if against[best]["sign"] < 0 else
                        f"not resolved: above {len(beaten)} of {len(ranked)} fixed γ, not resolved "
                        f"from {', '.join(label(k) for k in ranked if k not in beaten)}")
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | "
                          f"{verdict} |")
         met = np.array(list(finals["adaptive"].values()))
         top = [k for k in ranked
-               if k == best or resolved_difference(fixed[best], fixed[k])[3] == 0]
+               if k == best or compare(by_seed[best], by_seed[k])["sign"] == 0]
         def nearest_fixed(gamma):
             return f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
         def meets_near_best(gamma):
@@ -88,32 +120,30 @@ def claims_table(results):
                      f"{coin} | {meets_near_best(met.mean())[1]} |")
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
-            over_highest = {k: resolved_difference(fixed[k], fixed[highest]) for k in ranked}
-            above = [k for k in ranked if over_highest[k][3] > 0]
+            over_highest = {k: compare(by_seed[k], by_seed[highest]) for k in ranked}
+            above = [k for k in ranked if over_highest[k]["sign"] > 0]
             verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
                        f"holds: {label(highest)} has the best mean" if highest == best else
                        f"not resolved: {label(best)} has the higher mean")
-            diff, welch, _, _ = over_highest[best]
             lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} "
                          f"{fmt_interval(fixed[highest])}; best fixed, {label(best)}, "
-                         f"{fmt_interval(fixed[best])}; it − {label(highest)} {diff:+.3g} "
-                         f"[{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
+                         f"{fmt_interval(fixed[best])}; it − {label(highest)}: "
+                         f"{reading(over_highest[best])} | {verdict} |")
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"),
                             key=lambda k: np.mean(scores[k]))
             worst = others[0]  # the lowest of the others
-            over_099 = {k: resolved_difference(scores[k], fixed["fixed0.99"]) for k in others}
-            diff, welch, _, _ = over_099[worst]
-            above = [k for k in others if over_099[k][3] > 0]
-            below = [k for k in others if over_099[k][3] < 0]
+            over_099 = {k: compare(by_seed[k], by_seed["fixed0.99"]) for k in others}
+            above = [k for k in others if over_099[k]["sign"] > 0]
+            below = [k for k in others if over_099[k]["sign"] < 0]
             verdict = ("holds: below every other setting" if len(above) == len(others) else
                        f"fails: above {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: below {len(above)} of {len(others)} other settings, not "
                        f"resolved from {', '.join(label(k) for k in others if k not in above)}")
             lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 "
                          f"{fmt_interval(fixed['fixed0.99'])}; the lowest of the others, "
-                         f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99 "
-                         f"{diff:+.3g} [{welch[0]:+.3g}, {welch[1]:+.3g}] | {verdict} |")
+                         f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99: "
+                         f"{reading(over_099[worst])} | {verdict} |")
     if skipped:
         lines += ["", "Not checked (a setting with fewer than 2 finished seeds, or no adaptive "
                   f"row): {', '.join(skipped)}."]

@@ -47,7 +47,8 @@ from claims import claims_table
 from logs import (COIN_FLIP_GROUPS, adaptive_groups, drawn_runs, final_gamma1, load_evals,
                   load_task, non_training_share, read_references)
 from plots import coin_flip_figure, curve_figure, eval_figure, gamma_figure, move_order_figure
-from stats import TOOK_OFF, best_mean, coin_flip_groups, eval_scores, move_order_groups
+from stats import (TOOK_OFF, best_mean, coin_flip_groups, eval_scores, eval_scores_by_seed,
+                   move_order_groups)
 from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, documents,
                     eval_table, move_order_table, sync_readme, take_off_table, training_table)
 from tasks import TASKS, label, setting_order
@@ -105,7 +106,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     # the claims compare finished runs only
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}
-    return text, (eval_scores(finished), finished_finals) if finished else None, written
+    return text, (eval_scores_by_seed(finished), finished_finals) if finished else None, written
 
 
 def final_gamma_lines(grid, finals):

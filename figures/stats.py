@@ -85,6 +85,12 @@ def eval_scores(evals):
             for setting, by_seed in evals.items()}
 
 
+def eval_scores_by_seed(evals):
+    """{setting: {seed: eval score}}: eval_scores with the seeds kept, for paired comparisons."""
+    return {setting: {seed: eval_score(*by_seed[seed]) for seed in sorted(by_seed)}
+            for setting, by_seed in evals.items()}
+
+
 def best_mean(scores):
     """The highest mean eval score over the settings ({setting: per seed}), 0 if there are none."""
     return max((np.mean(v) for v in scores.values() if len(v)), default=0.0)
@@ -158,6 +164,83 @@ def resolved_difference(a, b):
     welch, boot = welch_interval(a, b), difference_ci(a, b)
     sign = 1 if min(welch[0], boot[0]) > 0 else -1 if max(welch[1], boot[1]) < 0 else 0
     return float(np.mean(a) - np.mean(b)), welch, boot, sign
+
+
+# The rule that picks an interval for a claim, written once: seeds are shared across settings
+# (seed s gives every setting the same warm-up and evaluation episodes), so two settings' seed
+# scores may move together. Where they do, the per-seed differences are the sharper comparison.
+PAIRING_RULE = ("paired where the two settings' seed scores correlate: the 95% interval of their "
+                "Pearson r over shared seeds (Fisher z) lies above 0, which takes at least 4 "
+                "shared seeds; unpaired (Welch, and the bootstrap of each setting's seeds) "
+                "otherwise")
+NORMAL_975 = 1.959963984540054  # the 97.5% quantile of the standard normal
+
+
+def correlation_interval(a, b, level=0.95):
+    """Pearson r of paired values a, b and its Fisher z interval, tanh(atanh r -+ z / sqrt(n - 3));
+    (r, (low, high)), the interval (-1, 1) below 4 pairs, r nan where either side is constant."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.std() == 0 or b.std() == 0:
+        return math.nan, (-1.0, 1.0)
+    r = float(np.corrcoef(a, b)[0, 1])
+    if len(a) < 4:
+        return r, (-1.0, 1.0)
+    if abs(r) >= 1:
+        return r, (r, r)
+    assert level == 0.95, "NORMAL_975 is the 95% quantile"
+    half = NORMAL_975 / math.sqrt(len(a) - 3)
+    return r, (math.tanh(math.atanh(r) - half), math.tanh(math.atanh(r) + half))
+
+
+def paired_bootstrap_ci(differences, n_boot=10_000, level=0.95, seed=0):
+    """Percentile bootstrap CI of the mean per-seed difference: seeds resampled with replacement,
+    each keeping both of its settings' scores."""
+    differences = np.asarray(differences, float)
+    rng = np.random.default_rng(seed)
+    means = differences[rng.integers(0, len(differences), (n_boot, len(differences)))].mean(axis=1)
+    return tuple(np.percentile(means, [50 * (1 - level), 50 * (1 + level)]))
+
+
+def interval_sign(*intervals):
+    """+1 or -1 where every interval excludes 0 on that side, else 0."""
+    if min(low for low, _ in intervals) > 0:
+        return 1
+    if max(high for _, high in intervals) < 0:
+        return -1
+    return 0
+
+
+def compare(a, b):
+    """Setting a against setting b, each {seed: eval score}: both readings and the one PAIRING_RULE
+    picks. Returns a dict: diff (mean a - mean b), welch and boot (the unpaired CIs), shared (the
+    seeds both ran), paired_diff with paired_t and paired_boot (the mean per-seed difference and its
+    t and bootstrap CIs; None below 2 shared seeds), r and r_interval (over the shared seeds),
+    uses ('paired' or 'unpaired') and sign (+1 or -1 where both CIs of the reading used exclude 0,
+    else 0)."""
+    values_a, values_b = list(a.values()), list(b.values())
+    welch, boot = welch_interval(values_a, values_b), difference_ci(values_a, values_b)
+    shared = sorted(set(a) & set(b))
+    result = dict(diff=float(np.mean(values_a) - np.mean(values_b)), welch=welch, boot=boot,
+                  shared=shared, paired_diff=None, paired_t=None, paired_boot=None,
+                  r=math.nan, r_interval=(-1.0, 1.0), uses="unpaired")
+    if len(shared) >= 2:
+        differences = np.array([a[seed] - b[seed] for seed in shared])
+        result["paired_diff"] = float(differences.mean())
+        if differences.std() == 0:
+            result["paired_t"] = (result["paired_diff"], result["paired_diff"])
+        else:
+            result["paired_t"] = t_interval(differences)
+        result["paired_boot"] = paired_bootstrap_ci(differences)
+        r, r_interval = correlation_interval([a[s] for s in shared], [b[s] for s in shared])
+        result["r"] = r
+        result["r_interval"] = r_interval
+        if r_interval[0] > 0:
+            result["uses"] = "paired"
+    if result["uses"] == "paired":
+        result["sign"] = interval_sign(result["paired_t"], result["paired_boot"])
+    else:
+        result["sign"] = interval_sign(welch, boot)
+    return result
 
 
 def seeds_for_precision(values, target=0.2):

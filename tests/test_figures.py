@@ -3,6 +3,7 @@ claims, toy, tasks): every figure and table from fake logs written with the agen
 lists, from real tiny runs of both agents, and the toy examples' closed forms."""
 import csv
 import json
+import itertools
 import math
 import sys
 from pathlib import Path
@@ -109,7 +110,7 @@ def test_the_claims_use_only_finished_runs(tmp_path):
     rows[-1]["gamma1"] = "0.55"  # cut off before it met, say
     write_csv(unfinished, list(rows[0]), rows)
     _, (scores, finals), _ = mf.grid_outputs("tetris", tmp_path / "tetris", tmp_path / "out")
-    assert scores == {"adaptive": [10.0, 20.0]} and finals == {"adaptive": {1: 0.8, 2: 0.8}}
+    assert scores == {"adaptive": {1: 10.0, 2: 20.0}} and finals == {"adaptive": {1: 0.8, 2: 0.8}}
 
 
 def test_drawn_runs_leave_out_unfinished_seeds_and_say_so():
@@ -471,14 +472,18 @@ def test_pilot_flatness_and_its_table(tmp_path):
 
 def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     seeds = range(1, 6)
+    # each call puts the seeds in another order, so that no two settings' seed scores correlate
+    # (|r| <= 0.7): the claims read these made-up settings unpaired
+    orders = itertools.cycle([(1, 2, 3, 4, 5), (3, 5, 1, 4, 2), (5, 1, 4, 2, 3), (2, 4, 5, 3, 1)])
     def scores(centre, spread=1.0):
-        return [centre + spread * (s - 3) for s in seeds]
+        return [centre + spread * (s - 3) for s in next(orders)]
     finals = {"adaptive": {s: 0.76 + 0.01 * (s - 3) for s in seeds}}
     results = {"tetris": ({"adaptive": scores(20), "fixed0.75": scores(10), "fixed0.99": scores(5)}, finals),
                "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
                                  "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
                "arm_continuing": ({"adaptive": scores(10, 2), "fixed0.75": scores(11, 2), "fixed0.99": scores(2)}, finals)}
     table = claims.claims_table(results)
+    assert "adaptive − it: paired" not in table  # no pair of these settings correlates
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
     assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
     assert rows[("| adaptive is near the best fixed γ", "episodic arm")].startswith("holds")
@@ -496,7 +501,7 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     low = {"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.5, 0.01), "fixed0.5": scores(0.91, 0.01)}
     rows = verdicts("arm_episodic", low)
     assert rows["| the highest fixed γ is best"] == "fails: below γ = 0.5 |"
-    near = {"adaptive": [0.8, 0.85, 0.9, 0.95, 1.0], "fixed0.98": scores(0.9, 0.01), "fixed0.5": scores(0.5, 0.01)}
+    near = {"adaptive": [0.9, 1.0, 0.8, 0.95, 0.85], "fixed0.98": scores(0.9, 0.01), "fixed0.5": scores(0.5, 0.01)}
     rows = verdicts("arm_episodic", near)
     assert rows["| adaptive is near the best fixed γ"].startswith("not resolved: a CI reaches past ±10%")
     tied = {"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}
@@ -702,3 +707,70 @@ def test_the_console_says_in_a_few_lines_what_was_written(tmp_path, capsys):
     assert verbose[len(printed)].startswith("final γ1 of each finished adaptive run")
     assert verbose[len(printed) + 1:] == ["  tetris, adaptive: s1 0.8000, s2 0.8000",
                                           "  arm_continuing, adaptive: s1 0.8000, s2 0.8000"]
+
+
+# ---- paired comparisons: seed s gives every setting the same warm-up and evaluation episodes ------
+# made-up seed scores where the answer is known: a seed effect shared by both settings, spread wide
+SEED_EFFECT = {1: 10.0, 2: 50.0, 3: 20.0, 4: 80.0, 5: 40.0, 6: 65.0}
+JITTER = {1: 0.1, 2: -0.2, 3: 0.0, 4: 0.2, 5: -0.1, 6: 0.05}
+
+
+def test_a_shift_hidden_by_a_shared_seed_effect_is_resolved_paired_and_not_unpaired():
+    a = {seed: effect + 1.0 + JITTER[seed] for seed, effect in SEED_EFFECT.items()}
+    b = dict(SEED_EFFECT)
+    c = stats.compare(a, b)
+    assert c["uses"] == "paired" and c["r"] > 0.99 and c["r_interval"][0] > 0.9
+    assert c["paired_diff"] == pytest.approx(1.0 + np.mean(list(JITTER.values())))
+    assert c["paired_t"][0] > 0.7 and c["paired_t"][1] < 1.3 and c["paired_boot"][0] > 0.7
+    assert c["sign"] == 1
+    assert c["welch"][0] < -20 < 20 < c["welch"][1]  # unpaired, the seeds' spread hides it
+    assert stats.interval_sign(c["welch"], c["boot"]) == 0
+    assert stats.compare(b, a)["sign"] == -1
+
+
+def test_settings_that_do_not_correlate_are_read_unpaired():
+    a = {1: 12.0, 2: 9.0, 3: 11.0, 4: 10.0, 5: 13.0, 6: 8.0}
+    b = {1: 5.0, 2: 7.0, 3: 4.0, 4: 6.0, 5: 5.5, 6: 6.5}  # r = -0.5 with a
+    c = stats.compare(a, b)
+    assert c["uses"] == "unpaired" and c["r_interval"][0] < 0
+    assert c["sign"] == stats.interval_sign(c["welch"], c["boot"]) == 1
+    assert c["diff"] == pytest.approx(np.mean(list(a.values())) - np.mean(list(b.values())))
+
+
+def test_pairing_needs_four_shared_seeds():
+    a = {seed: SEED_EFFECT[seed] + 1.0 + JITTER[seed] for seed in (1, 2, 3)}
+    b = {seed: SEED_EFFECT[seed] for seed in (1, 2, 3)}
+    c = stats.compare(a, b)
+    assert c["r"] > 0.99 and c["r_interval"] == (-1.0, 1.0) and c["uses"] == "unpaired"
+    # seeds 1-3 shared, 4-6 only in a: r over the shared seeds only
+    a_more = {seed: SEED_EFFECT[seed] + 1.0 for seed in SEED_EFFECT}
+    c = stats.compare(a_more, b)
+    assert c["shared"] == [1, 2, 3] and c["uses"] == "unpaired"
+
+
+def test_correlation_interval_is_fishers_z():
+    # r = 0.81 over 5 seeds (the continuing arm's adaptive against gamma 0.75): by hand,
+    # tanh(atanh 0.81 -+ 1.96 / sqrt 2) = (-0.253, 0.987), so 5 seeds do not pair it
+    a = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    noise = np.array([0.6, -1.1, 0.3, 1.0, -0.8])
+    b = a + 0.0
+    for scale in np.linspace(0.0, 3.0, 3001):  # find the noise scale that gives r = 0.81
+        b = a + scale * noise
+        if np.corrcoef(a, b)[0, 1] <= 0.81:
+            break
+    r, (low, high) = stats.correlation_interval(a, b)
+    assert r == pytest.approx(0.81, abs=2e-3)
+    assert low == pytest.approx(-0.253, abs=0.01) and high == pytest.approx(0.987, abs=0.002)
+
+
+def test_the_claims_table_uses_the_paired_reading_where_seeds_correlate():
+    adaptive = {seed: effect + 2.0 + JITTER[seed] for seed, effect in SEED_EFFECT.items()}
+    fixed75 = dict(SEED_EFFECT)
+    fixed99 = {seed: 0.1 * effect for seed, effect in SEED_EFFECT.items()}
+    finals = {"adaptive": {seed: 0.76 for seed in SEED_EFFECT}}
+    table = claims.claims_table({"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75,
+                                             "fixed0.99": fixed99}, finals)})
+    row = next(r for r in table.splitlines() if r.startswith("| adaptive beats every fixed γ"))
+    assert row.endswith("| holds: above every fixed γ |")  # unpaired, 2 in a spread of 70: unresolved
+    assert "paired +2.01 [" in row and "(used); unpaired +2" in row
+    assert stats.PAIRING_RULE in table
