@@ -46,11 +46,13 @@ import arm_search  # the arm-learner search's table and figure
 from claims import claims_table
 from logs import (COIN_FLIP_GROUPS, adaptive_groups, drawn_runs, final_gamma1, load_evals,
                   load_task, non_training_share, read_references)
-from plots import coin_flip_figure, curve_figure, eval_figure, gamma_figure, move_order_figure
+from plots import (coin_flip_figure, curve_figure, eval_figure, gamma_figure, meeting_figure,
+                   move_order_figure)
 from stats import (TOOK_OFF, best_mean, coin_flip_groups, eval_scores, eval_scores_by_seed,
                    move_order_groups)
 from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, documents,
-                    eval_table, move_order_table, sync_readme, take_off_table, training_table)
+                    eval_table, meeting_table, move_order_table, sync_readme, take_off_table,
+                    training_table)
 from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
@@ -175,7 +177,10 @@ def main(argv=None):
         if results[task]:
             details += final_gamma_lines(task, results[task][1])
     tables += [claims_table({task: found for task, found in results.items() if found}),
-               cost_table(data)]
+               meeting_table(results), cost_table(data)]
+    written = meeting_figure(results, out)
+    if written:
+        print(f"eval score against the meeting γ1: {shown([written], out)}")
     earlier, earlier_tasks, earlier_figures = [], [], 0
     for task in TASKS:
         text, _, written = grid_outputs(task, data / "earlier" / task, out / "earlier",

@@ -1,6 +1,7 @@
 """The figures of the grids: each task's measure against env steps (Figures 8, 12, 14, and their
 evaluation episodes), γ against env steps (Figures 9, 13, 15), the meeting points against the
-coin-flip null, and the order of Eq. 12's moves. Each figure function returns the path it wrote.
+coin-flip null, the order of Eq. 12's moves, and each adaptive seed's eval score against where its
+γ1 met. Each figure function returns the path it wrote.
 """
 
 import matplotlib
@@ -14,7 +15,7 @@ import numpy as np  # noqa: E402
 
 from logs import REFERENCES  # noqa: E402  (this folder, as the imports below)
 from stats import EVAL_LAST, NULL_DRAWS, TOOK_OFF, binned_by_step, bootstrap_ci  # noqa: E402
-from stats import eval_scores, t_interval, trailing_mean  # noqa: E402
+from stats import eval_scores, slope_interval, t_interval, trailing_mean  # noqa: E402
 from tasks import PAPER_MEETING, STEP_UNITS, TASKS, label, setting_order  # noqa: E402
 
 
@@ -428,6 +429,61 @@ def move_order_figure(groups, out):
                  fontsize=10)
     height = 2.4 * rows_n + 0.6
     fig.tight_layout(rect=(0, 0.35 / height, 1, 1 - 0.3 / height))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# the y label of each task's eval score (a run's mean over its last 20% of evaluations)
+EVAL_LABELS = {"tetris": "eval score: greedy lines per game", "arm_episodic":
+               "eval score: greedy success ratio", "arm_continuing": "eval score: greedy paths"}
+
+
+def meeting_figure(results, out):
+    """One panel per task: each finished adaptive seed's eval score against its final γ1 (where γ1
+    met γ2), the least-squares line through them, and each fixed γ's mean eval score and t CI over
+    seeds drawn at its γ. results: {task: ({setting: {seed: score}}, {setting: {seed: γ1}})}.
+    None if no task has 2 adaptive seeds."""
+    path = out / "fig_meeting_score.png"
+    tasks = [task for task, found in results.items()
+             if found and len(found[0].get("adaptive", {})) >= 2]
+    if not tasks:
+        path.unlink(missing_ok=True)
+        return None
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.6 * len(tasks), 5.0), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        scores, finals = results[task]
+        seeds = sorted(scores["adaptive"])
+        met = np.array([finals["adaptive"][seed] for seed in seeds])
+        score = np.array([scores["adaptive"][seed] for seed in seeds])
+        for setting in sorted((k for k in scores if k.startswith("fixed")), key=setting_order):
+            values = list(scores[setting].values())
+            gamma = float(setting[5:])
+            low, high = t_interval(values) if len(values) > 1 else (np.mean(values),) * 2
+            ax.errorbar(gamma, np.mean(values), yerr=[[np.mean(values) - low],
+                                                      [high - np.mean(values)]],
+                        color=color(setting), marker="s", ms=5, capsize=3, lw=1.2,
+                        label=f"{label(setting)}: mean, t CI")
+        ax.scatter(met, score, color=color("adaptive"), zorder=5, s=22,
+                   label="adaptive, each seed")
+        for seed, x, y in zip(seeds, met, score):
+            ax.annotate(f"s{seed}", (x, y), textcoords="offset points", xytext=(3, 3),
+                        fontsize=6, color=color("adaptive"))
+        slope, intercept, t_ci, _, r = slope_interval(met, score)
+        xs = np.linspace(met.min(), met.max(), 2)
+        slope_text = f"slope {slope / 100:+.3g} per +0.01 of γ1"
+        if t_ci is not None:
+            slope_text += f" [{t_ci[0] / 100:+.3g}, {t_ci[1] / 100:+.3g}], r = {r:.2f}"
+        ax.plot(xs, slope * xs + intercept, color=color("adaptive"), lw=1, ls="--",
+                label=slope_text)
+        ax.axvline(PAPER_MEETING[task], color="black", ls=":", lw=1,
+                   label="the paper's meeting γ1")
+        ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="γ1 where it met "
+               "γ2 (adaptive); γ (fixed)", ylabel=EVAL_LABELS[task])
+        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
+    fig.suptitle("Does where γ1 meets decide how adaptive does? Eval score against the meeting "
+                 "γ1", fontsize=10)
+    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

@@ -243,6 +243,29 @@ def compare(a, b):
     return result
 
 
+def slope_interval(x, y, n_boot=10_000, level=0.95, seed=0):
+    """Least-squares slope of y on x over seeds, with its t CI (n - 2 degrees of freedom) and a
+    percentile bootstrap CI (seeds resampled with their (x, y) pair; resamples with one distinct
+    x skipped). Returns (slope, intercept, t CI, bootstrap CI, Pearson r); the CIs are None below
+    3 seeds."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    slope, intercept = np.polyfit(x, y, 1)
+    r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else math.nan
+    if len(x) < 3:
+        return float(slope), float(intercept), None, None, r
+    residuals = y - (slope * x + intercept)
+    standard_error = math.sqrt(residuals @ residuals / (len(x) - 2) / ((x - x.mean()) ** 2).sum())
+    half = t_quantile(0.5 + level / 2, len(x) - 2) * standard_error
+    pick = np.random.default_rng(seed).integers(0, len(x), (n_boot, len(x)))
+    xs = x[pick] - x[pick].mean(axis=1, keepdims=True)
+    ys = y[pick] - y[pick].mean(axis=1, keepdims=True)
+    spread = (xs ** 2).sum(axis=1)
+    kept = spread > 1e-12 * max(1.0, float((x ** 2).sum()))
+    slopes = (xs * ys).sum(axis=1)[kept] / spread[kept]
+    boot = tuple(np.percentile(slopes, [50 * (1 - level), 50 * (1 + level)]))
+    return float(slope), float(intercept), (slope - half, slope + half), boot, r
+
+
 def seeds_for_precision(values, target=0.2):
     """The fewest seeds whose t CI half-width, t_{n-1} sd / sqrt(n), is at most `target` of the
     mean, with these seeds' mean and spread; inf if the mean is not positive."""

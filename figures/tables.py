@@ -1,7 +1,7 @@
 """The tables of tables.md (each a markdown section, returned as text) and their copies in
 README.md and docs/: the paper's Tables 2-4 beside ours, the eval scores, when runs took off, the
-coin-flip test, the order of Eq. 12's moves, the meeting point against c, SAC's δ and what the
-grids cost. The claims table is in claims.py.
+coin-flip test, the order of Eq. 12's moves, the meeting point against c, the eval score against
+the meeting point, SAC's δ and what the grids cost. The claims table is in claims.py.
 """
 
 import json
@@ -11,8 +11,9 @@ import numpy as np
 
 from logs import adaptive_runs, read_csv, timed_processes  # this folder, as the imports below
 from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, eval_score,
-                   eval_score_before, eval_scores, last_rise, resolved_difference,
-                   seeds_for_precision, t_interval, take_off_step, weighted_tail_mean)
+                   eval_score_before, eval_scores, interval_sign, last_rise,
+                   resolved_difference, seeds_for_precision, slope_interval, t_interval,
+                   take_off_step, weighted_tail_mean)
 from tasks import PAPER, TASKS, label, seed_count, setting_order
 
 LAST_FRACTION = 0.1  # "average" rows of Tables 2 and 4 cover each run's last 10% of episodes
@@ -375,3 +376,41 @@ def sync_readme(text, root):
             raise ValueError(f'README block from {path}, "{heading}": no such section')
         return head + section + tail
     return COPY.sub(copy, text)
+
+
+def meeting_table(results):
+    """Each finished adaptive seed's meeting γ1 and eval score per task, and the least-squares
+    slope of score on γ1 over the seeds with its t and bootstrap CIs (stats.slope_interval):
+    '' if no task has 2 adaptive seeds."""
+    lines = ["### Where γ1 meets and how adaptive does", "",
+             "Each finished adaptive run's final γ1 (where γ1 met γ2, or where it stood at the "
+             "end) and its eval score; the slope is the least-squares fit of eval score on γ1 "
+             "over the seeds, given per +0.01 of γ1 with its 95% t CI (n − 2 degrees of freedom) "
+             "and bootstrap CI over seeds. The relation is resolved where both CIs exclude 0. "
+             "Figure: fig_meeting_score.png.", ""]
+    names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+    found = False
+    for task, result in results.items():
+        if not result or len(result[0].get("adaptive", {})) < 2:
+            continue
+        found = True
+        scores, finals = result
+        seeds = sorted(scores["adaptive"])
+        met = [finals["adaptive"][seed] for seed in seeds]
+        score = [scores["adaptive"][seed] for seed in seeds]
+        order = np.argsort(met)
+        lines += [f"**{names[task]}** ({seed_count(len(seeds))}):", "",
+                  "| seed | final γ1 | eval score |", "|---|---|---|"]
+        lines += [f"| {seeds[i]} | {met[i]:.4f} | {score[i]:.4g} |" for i in order]
+        slope, _, t_ci, boot, r = slope_interval(met, score)
+        if t_ci is None:
+            lines += ["", f"Slope {slope / 100:+.4g} per +0.01 of γ1 (2 seeds: no interval).",
+                      ""]
+            continue
+        sign = interval_sign(t_ci, boot)
+        verdict = {1: "higher meeting points score higher", -1: "higher meeting points score "
+                   "lower", 0: "not resolved"}[sign]
+        lines += ["", f"Slope **{slope / 100:+.4g}** per +0.01 of γ1, t CI [{t_ci[0] / 100:+.4g}, "
+                  f"{t_ci[1] / 100:+.4g}], bootstrap [{boot[0] / 100:+.4g}, {boot[1] / 100:+.4g}]"
+                  f"; r = {r:.2f}: {verdict}.", ""]
+    return "\n".join(lines) + "\n" if found else ""

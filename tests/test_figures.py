@@ -17,6 +17,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
 import claims  # noqa: E402
 import logs  # noqa: E402
 import make_figures as mf  # noqa: E402
+import plots  # noqa: E402
 import stats  # noqa: E402
 import tables  # noqa: E402
 import tasks  # noqa: E402
@@ -774,3 +775,24 @@ def test_the_claims_table_uses_the_paired_reading_where_seeds_correlate():
     assert row.endswith("| holds: above every fixed γ |")  # unpaired, 2 in a spread of 70: unresolved
     assert "paired +2.01 [" in row and "(used); unpaired +2" in row
     assert stats.PAIRING_RULE in table
+
+
+# ---- eval score against the meeting point ---------------------------------------------------------
+def test_the_slope_of_score_on_meeting_point_is_found_with_its_interval(tmp_path):
+    met = {seed: 0.80 + 0.02 * seed for seed in range(1, 9)}
+    wobble = {1: 0.3, 2: -0.2, 3: 0.1, 4: -0.3, 5: 0.2, 6: 0.0, 7: -0.1, 8: 0.25}
+    rising = {seed: 100 * gamma + wobble[seed] for seed, gamma in met.items()}  # +1 per +0.01
+    slope, _, t_ci, boot, r = stats.slope_interval(list(met.values()), list(rising.values()))
+    assert slope == pytest.approx(100, abs=5) and t_ci[0] > 80 and boot[0] > 80 and r > 0.99
+    flat = {seed: 50 + 10 * wobble[seed] for seed in met}  # no relation to where gamma1 met
+    fixed = {"fixed0.7": {seed: 60.0 + seed for seed in met}}
+    results = {"tetris": ({"adaptive": rising, **fixed}, {"adaptive": met}),
+               "arm_continuing": ({"adaptive": flat, **fixed}, {"adaptive": met}),
+               "arm_episodic": None}
+    text = tables.meeting_table(results)
+    tetris, continuing = text.split("**Tetris**")[1].split("**continuing arm**")
+    assert "per +0.01 of γ1" in tetris and ": higher meeting points score higher." in tetris
+    assert continuing.strip().endswith(": not resolved.")
+    assert "| 8 | 0.9600 | 96.25 |" in tetris  # a row per seed, in order of the meeting point
+    assert plots.meeting_figure(results, tmp_path).stat().st_size > 1000
+    assert tables.meeting_table({"tetris": ({"adaptive": {1: 3.0}}, {"adaptive": {1: 0.8}})}) == ""
