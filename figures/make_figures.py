@@ -180,7 +180,7 @@ def main(argv=None):
                meeting_table(results), cost_table(data)]
     written = meeting_figure(results, out)
     if written:
-        print(f"eval score against the meeting γ1: {shown([written], out)}")
+        print(f"eval score against the meeting point: {shown([written], out)}")
     earlier, earlier_tasks, earlier_figures = [], [], 0
     for task in TASKS:
         text, _, written = grid_outputs(task, data / "earlier" / task, out / "earlier",

@@ -470,12 +470,13 @@ def meeting_figure(results, out):
             ax.annotate(f"s{seed}", (x, y), textcoords="offset points", xytext=(3, 3),
                         fontsize=6, color=color("adaptive"))
         slope, intercept, t_ci, _, r = slope_interval(met, score)
-        xs = np.linspace(met.min(), met.max(), 2)
-        slope_text = f"slope {slope / 100:+.3g} per +0.01 of γ1"
-        if t_ci is not None:
-            slope_text += f" [{t_ci[0] / 100:+.3g}, {t_ci[1] / 100:+.3g}], r = {r:.2f}"
-        ax.plot(xs, slope * xs + intercept, color=color("adaptive"), lw=1, ls="--",
-                label=slope_text)
+        if not np.isnan(slope):  # the seeds met at more than one γ1
+            xs = np.linspace(met.min(), met.max(), 2)
+            slope_text = f"slope {slope / 100:+.3g} per +0.01 of γ1"
+            if t_ci is not None:
+                slope_text += f" [{t_ci[0] / 100:+.3g}, {t_ci[1] / 100:+.3g}], r = {r:.2f}"
+            ax.plot(xs, slope * xs + intercept, color=color("adaptive"), lw=1, ls="--",
+                    label=slope_text)
         ax.axvline(PAPER_MEETING[task], color="black", ls=":", lw=1,
                    label="the paper's meeting γ1")
         ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="γ1 where it met "

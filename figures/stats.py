@@ -249,6 +249,8 @@ def slope_interval(x, y, n_boot=10_000, level=0.95, seed=0):
     x skipped). Returns (slope, intercept, t CI, bootstrap CI, Pearson r); the CIs are None below
     3 seeds."""
     x, y = np.asarray(x, float), np.asarray(y, float)
+    if np.ptp(x) == 0:  # every seed at one x: no slope
+        return math.nan, math.nan, None, None, math.nan
     slope, intercept = np.polyfit(x, y, 1)
     r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else math.nan
     if len(x) < 3:

@@ -5,6 +5,7 @@ the meeting point, SAC's δ and what the grids cost. The claims table is in clai
 """
 
 import json
+import math
 import re
 
 import numpy as np
@@ -403,6 +404,9 @@ def meeting_table(results):
                   "| seed | final γ1 | eval score |", "|---|---|---|"]
         lines += [f"| {seeds[i]} | {met[i]:.4f} | {score[i]:.4g} |" for i in order]
         slope, _, t_ci, boot, r = slope_interval(met, score)
+        if math.isnan(slope):
+            lines += ["", "Every seed met at the same γ1: no slope.", ""]
+            continue
         if t_ci is None:
             lines += ["", f"Slope {slope / 100:+.4g} per +0.01 of γ1 (2 seeds: no interval).",
                       ""]
