@@ -16,8 +16,18 @@ the evaluations, for --steps steps, and reports per run:
   the fold angle computed from the env's own collision check;
 * paths per 1,000 steps, the share of episodes that end in a collision, and those that run to the
   time limit.
+
+With --continuing-episodes N it also plays each run's greedy policy (the tanh of the mean action,
+as the evaluations do) on the continuing arm, whichever arm it was trained on, for N episodes of
+the continuing id's 5,000 steps (its other env arguments as the run's), and splits what ends the
+paths: per attempted path (a completed path, or the one a collision or the time limit cut), the
+share completed, cut by a collision, and left unfinished at the time limit with the arm stuck (no
+goal in its last 1,000 steps). An episodic run trained on one goal per episode meets there the
+continuing arm's chain of goals: it tells whether a per-path failure rate, not the continuing
+training, is what keeps the paths per episode low.
 """
 import argparse
+import dataclasses
 import datetime
 import json
 import math
@@ -142,15 +152,64 @@ def probe(folder, steps):
     return result
 
 
+CONTINUING_ID = "PlanarArmContinuing-v0"
+STUCK_STEPS = 1_000  # a time limit with no goal in this many last steps: the arm got stuck
+
+
+def greedy_continuing(folder, episodes):
+    """A run's greedy policy on the continuing arm: its paths per episode and what ends the paths
+    (dict)."""
+    args, actor, _, _, trained = load_run(folder)
+    trained_on = args.env_id
+    args = dataclasses.replace(args, env_id=CONTINUING_ID, max_episode_steps=None)
+    env = sac_adg.make_env(args)
+    paths = []
+    collisions = 0
+    stuck = 0
+    unfinished = 0  # time limits with a goal in the last STUCK_STEPS steps
+    steps_per_path = []
+    for episode in range(episodes):
+        obs = env.reset(seed=args.seed + PROBE_SEED + episode)[0]
+        done = False
+        since_goal = 0
+        count = 0
+        while not done:
+            obs, _, terminated, truncated, info = env.step(actor.act(obs, deterministic=True))
+            since_goal += 1
+            if info["goal_reached"]:
+                count += 1
+                steps_per_path.append(since_goal)
+                since_goal = 0
+            done = terminated or truncated
+        paths.append(count)
+        if info["collision"]:
+            collisions += 1
+        elif since_goal >= STUCK_STEPS:
+            stuck += 1
+        else:
+            unfinished += 1
+    env.close()
+    attempts = sum(paths) + episodes  # every episode ends with one path not completed
+    return dict(run=Path(folder).name, trained=trained, trained_on=trained_on,
+                paths=float(np.mean(paths)), completed=sum(paths) / attempts,
+                collided=collisions / attempts, stuck=stuck / attempts,
+                unfinished=unfinished / attempts, episodes=episodes,
+                steps_per_path=float(np.mean(steps_per_path)) if steps_per_path else math.nan)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders with a checkpoint.pt")
     parser.add_argument("--steps", type=int, default=20_000, help="probe steps per run")
     parser.add_argument("--out", type=Path, help="also write the table to this markdown file")
+    parser.add_argument("--continuing-episodes", type=int, default=0, metavar="N",
+                        help="also play each run's greedy policy for N continuing episodes")
     options = parser.parse_args(argv)
     for folder in options.runs:
         if not (folder / "checkpoint.pt").exists():
             parser.error(f"{folder} has no checkpoint.pt (a run folder under runs/)")
+    if options.continuing_episodes < 0:
+        parser.error("--continuing-episodes must be >= 0")
     lines = ["| run | trained (env steps) | gamma1 | steps probed | mean V_psi1(s) | mean "
              "discounted return | in the fold | at a joint stop | paths per 1,000 steps | "
              "episodes ending in a collision / at the "
@@ -163,10 +222,26 @@ def main(argv=None):
                      f"{r['folded']:.0%} (elbow ≥ {r['fold']:.2f}) | {r['at_stop']:.0%} | "
                      f"{r['paths_per_1000']:.1f} | {r['end collision']:.0%} / "
                      f"{r['end time limit']:.0%} of {r['episodes']} |")
+    if options.continuing_episodes > 0:
+        lines += ["", f"Greedy on the continuing arm ({options.continuing_episodes} episodes of "
+                  "5,000 steps per run): paths per episode, and per attempted path the share "
+                  "completed, cut by a collision, or left at the time limit with the arm stuck "
+                  f"(no goal in its last {STUCK_STEPS:,} steps) or still moving.", "",
+                  "| run | trained on | trained (env steps) | paths per episode | completed | "
+                  "collision | stuck | still moving | steps per completed path |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for folder in options.runs:
+            r = greedy_continuing(folder, options.continuing_episodes)
+            lines.append(f"| {r['run']} | {r['trained_on']} | {r['trained']:,} | "
+                         f"{r['paths']:.1f} | {r['completed']:.1%} | {r['collided']:.1%} | "
+                         f"{r['stuck']:.1%} | {r['unfinished']:.1%} | "
+                         f"{r['steps_per_path']:.1f} |")
     print("\n".join(lines))
     if options.out:
         command = " ".join(["python figures/arm_probe.py", *map(str, options.runs),
                             "--steps", str(options.steps)])
+        if options.continuing_episodes > 0:
+            command += f" --continuing-episodes {options.continuing_episodes}"
         header = [f"Made on {datetime.date.today()} by `{command}` from the runs' checkpoints "
                   "(run folders are not committed; their logs are, under figures/data/). Each run "
                   "as its last checkpoint left it.", ""]

@@ -42,3 +42,18 @@ def test_probe_of_a_tiny_run(tmp_path):
         assert 0.0 <= result[share] <= 1.0
     assert result["episodes"] >= 1
     assert result["states"] == 0 or math.isfinite(result["mean_v"])
+
+
+def test_greedy_continuing_play_of_an_episodic_run_splits_every_path(tmp_path):
+    run_dir = tmp_path / "episodic"
+    sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", gamma="0.9", total_steps=300,
+                               learning_starts=200, hidden="16", batch_size=32, buffer_size=5000,
+                               eval_every=0, run_dir=str(run_dir), progress=False))
+    result = arm_probe.greedy_continuing(run_dir, 2)
+    assert result["trained_on"] == "PlanarArm-v0" and result["episodes"] == 2
+    shares = ("completed", "collided", "stuck", "unfinished")
+    assert sum(result[k] for k in shares) == pytest.approx(1.0)
+    attempts = 2 * result["paths"] + 2
+    assert result["completed"] * attempts == pytest.approx(2 * result["paths"])
+    # every episode ends with one path not completed: at most one collision per episode
+    assert result["collided"] * attempts <= 2 + 1e-9
