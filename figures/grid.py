@@ -72,6 +72,10 @@ ARM_CANDIDATES = {
     # issue 25 item 5: an elbow stop below the collision-free fold (|q2| >= 1.81), an env option
     "wsher_elbow": ["--env-kwargs", '{"observation": "workspace", "elbow_limit": 1.7}',
                     "--her-relabels", "4", "--buffer-size", "1000000"],
+    # continuing arm: a slower target (tau 0.001), against the critic's overestimation through
+    # the chain of goals (figures/arm_probe.md: V 5.0 where the return is -0.003 at gamma 0.98)
+    "wsher_slow": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
+                   "--tau", "0.001"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
