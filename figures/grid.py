@@ -76,7 +76,8 @@ ARM_CANDIDATES = {
     # the chain of goals (figures/arm_probe.md: V 5.0 where the return is -0.003 at gamma 0.98)
     "wsher_slow": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--tau", "0.001"],
-    # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged
+    # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged;
+    # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps (arm_probe.md)
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }
