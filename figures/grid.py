@@ -118,6 +118,12 @@ GRIDS = {
                                                     '{"max_goal_distance": null}']}),
     "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                  total_steps=300_000, gammas=["adaptive", "0.75", "0.99"]),
+    # the pilot of the arm grids' rerun (issue 26): the planning learner (sac_adg.py's defaults),
+    # goals anywhere, the search's evaluations; the 0.98 episodic run is the search's wsher seed 1
+    # (the same command), which pilot.py borrows
+    "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                                    gammas=["adaptive", "0.7", "0.98"],
+                                    args=["--eval-every", "10000", "--eval-episodes", "50"]),
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,

@@ -44,9 +44,19 @@ PILOTS = {
     "pilot_arm_episodic": ("arm_episodic", "Episodic arm, success ratio", 60_000),
     "pilot_arm_wide_goals": ("arm_episodic", "Episodic arm, goals anywhere, success ratio", 60_000),
     "pilot_arm_continuing": ("arm_continuing", "Continuing arm, paths per episode", 60_000),
+    # the arm grids' rerun (issue 26): budgets in units of 50k steps
+    "pilot_planning_episodic": ("arm_episodic", "Episodic arm, planning learner, goals anywhere, "
+                                "success ratio", 50_000),
 }
 GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic",
-           "pilot_arm_wide_goals": "arm_episodic", "pilot_arm_continuing": "arm_continuing"}
+           "pilot_arm_wide_goals": "arm_episodic", "pilot_arm_continuing": "arm_continuing",
+           "pilot_planning_episodic": "arm_episodic"}
+# a pilot's setting run by the same command elsewhere (one of the search's runs): read from there
+BORROWED = {"pilot_planning_episodic": {
+    "fixed0.98": "search_arm_episodic/PlanarArm-v0__fixed0.98__wsher__s1"}}
+# a grid's budget row comes from its newest pilot with runs: the planning pilots replace the earlier
+NEWER = {"pilot_arm_episodic": "pilot_planning_episodic",
+         "pilot_arm_wide_goals": "pilot_planning_episodic"}
 SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids may take together
 # the budgets checked, in units of the earlier grid's
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)
@@ -98,15 +108,24 @@ def cost_per_step(run):
     return float(rows["train_cpu_s"][-1] / rows["global_step"][-1])
 
 
-def load_pilot(folder, task):
-    """[(setting name, steps, eval means, CPU-s per step, steps run)] for the runs under folder."""
+def load_pilot(folder, task, borrowed=None):
+    """[(setting name, steps, eval means, CPU-s per step, steps run)] for the runs under folder,
+    and the borrowed run folders ({setting: folder}) of settings the pilot has not run itself."""
+    runs = []
+    if folder.is_dir():
+        runs = sorted(p for p in folder.iterdir() if (p / "evals.csv").exists())
+    own = {run_setting(json.loads((run / "args.json").read_text()))[0] for run in runs}
+    for setting, other in (borrowed or {}).items():
+        if setting not in own and (other / "evals.csv").exists():
+            runs.append(other)
     found = []
-    for run in (sorted(p for p in folder.iterdir() if (p / "evals.csv").exists())
-                if folder.is_dir() else []):
+    for run in runs:
         args = json.loads((run / "args.json").read_text())
         setting, _ = run_setting(args)
         name = label(setting) + (", goals anywhere"
                                  if "max_goal_distance" in args.get("env_kwargs", "") else "")
+        if run.parent != folder:
+            name += f" (the run of {run.parent.name})"
         found_evals = run_evals(run, task)
         if found_evals is None:  # started, no evaluation yet
             continue
@@ -157,6 +176,8 @@ def budget_table(pilots):
             continue  # the episodic grid runs goals anywhere: its budget is the wide-goal pilot's
         if pilot == "pilot_arm_wide_goals" and not grid_samples_wide():
             continue
+        if NEWER.get(pilot) in pilots:
+            continue  # the grid's rerun: its budget is the newer pilot's
         n_runs = (SEEDS * len(grid.GRIDS[task]["gammas"])
                   * len(grid.GRIDS[task].get("variants", {"": []})))
         shares = [r[6] for r in runs if r[6] is not None]
@@ -265,7 +286,9 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=HERE,
                         help="where pilot.md and fig_pilot.png go")
     args = parser.parse_args(argv)
-    pilots = {p: load_pilot(args.data / p, PILOTS[p][0]) for p in PILOTS}
+    pilots = {p: load_pilot(args.data / p, PILOTS[p][0],
+                            {k: args.data / v for k, v in BORROWED.get(p, {}).items()})
+              for p in PILOTS}
     pilots = {p: runs for p, runs in pilots.items() if runs}
     if not pilots:
         print(f"pilot: no runs under {args.data}/pilot_*, skipped")

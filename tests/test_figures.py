@@ -469,6 +469,24 @@ def test_pilot_flatness_and_its_table(tmp_path):
     assert f"| arm_continuing | {runs} | `pilot_arm_continuing`: γ = 0.75 " in table
     assert f" | {pilot.budget_label(flat)} | {runs * flat / 200 / 3600:.1f} |" in table
     assert (tmp_path / "fig_pilot.png").stat().st_size > 1000
+    # a planning pilot's borrowed run (the search's, same command) is read from its own folder,
+    # and the grid's budget row is the newer pilot's
+    borrowed = tmp_path / pilot.BORROWED["pilot_planning_episodic"]["fixed0.98"]
+    borrowed.mkdir(parents=True)
+    (borrowed / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.98", "seed": 1}))
+    write_csv(borrowed / "evals.csv", sac_adg.EVAL_COLUMNS,
+              [{"global_step": int(s), "episode": 0, "goal_reached": v / 20, "train_cpu_s": s / 200}
+               for s, v in zip(steps, saturating)])
+    (tmp_path / "pilot_arm_episodic" / "run").mkdir(parents=True)
+    (tmp_path / "pilot_arm_episodic" / "run" / "args.json").write_text((run / "args.json").read_text())
+    write_csv(tmp_path / "pilot_arm_episodic" / "run" / "evals.csv", sac_adg.EVAL_COLUMNS,
+              [{"global_step": int(s), "episode": 0, "goal_reached": 0.5, "train_cpu_s": s / 200} for s in steps])
+    pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
+    table = (tmp_path / "pilot.md").read_text()
+    assert "| γ = 0.98 (the run of search_arm_episodic) | " in table
+    assert "| arm_episodic | 30 | `pilot_planning_episodic`: γ = 0.98 (the run of" in table
+    assert "`pilot_arm_episodic`: " not in table  # its table stays, its budget row gives way
+    assert "(`pilot_arm_episodic`, seed 1)" in table
 
 
 def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
