@@ -67,11 +67,24 @@ def floor_and_ceiling(folder, measure):
     return reference_scores(folder, measure)
 
 
-def at_minutes(evals, minutes):
+def finished_runs(folder):
+    """{(candidate, gamma, seed)} of the runs that ran their whole budget (a final.json)."""
+    found = set()
+    if not Path(folder).is_dir():
+        return found
+    for run in Path(folder).iterdir():
+        if "__s" in run.name and (run / "final.json").exists():
+            name, seed = run.name.rsplit("__s", 1)
+            found.add((name.split("__")[-1], name.split("__")[1].removeprefix("fixed"), int(seed)))
+    return found
+
+
+def at_minutes(evals, minutes, finished=False):
     """The score of the last evaluation at most `minutes` core-minutes in, or None if the run
-    stopped more than 10% short of that."""
+    stopped more than 10% short of that without finishing its budget (a run that finished sooner
+    scores its last evaluation)."""
     before = [e for e in evals if e[1] <= minutes]
-    if not before or evals[-1][1] < 0.9 * minutes:
+    if not before or (evals[-1][1] < 0.9 * minutes and not finished):
         return None
     return before[-1][2]
 
@@ -103,7 +116,8 @@ def fmt(value, digits=2):
     return f"{value:.{digits}f}"
 
 
-def table(task, runs, refs):
+def table(task, runs, refs, finished=()):
+    """The task's search table; finished: finished_runs' (candidate, gamma, seed)."""
     measure_name = TASKS[task][1]
     lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
              "| candidate | γ | its flags (against today's defaults) | CPU per step vs "
@@ -125,8 +139,10 @@ def table(task, runs, refs):
             off_text = "not yet"
             if off:
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
+            done = (candidate, gamma, seed) in finished
             lines.append(f"| {candidate} | {gamma} | `{flags}` | {relative} | {seed} | "
-                         f"{fmt(at_minutes(evals, MARKS[0]))} | {fmt(at_minutes(evals, MARKS[1]))}"
+                         f"{fmt(at_minutes(evals, MARKS[0], done))} | "
+                         f"{fmt(at_minutes(evals, MARKS[1], done))}"
                          f" | {score:.2f} ({step:,}, {minutes:.0f}) | {last_fifth(evals):.2f} | "
                          f"{off_text} |")
     for controller, label in (("straight_line", "straight line (floor)"),
@@ -187,12 +203,15 @@ def main(argv=None):
     lines = ["# The arm-learner search (issue 25)", "",
              "Made by `python figures/arm_search.py` from `figures/data/search_arm_*`. Scores are "
              "the mean over one evaluation's greedy episodes; the reference rows play the same "
-             "episodes (figures/references.py).", ""]
+             "episodes (figures/references.py). At 15 and 60 core-min: the last evaluation by "
+             "then (– where the run stopped short of it; a run that finished its budget sooner "
+             "gives its last). Took off: the first evaluation at or above the straight line on "
+             "the same seed's episodes.", ""]
     for task, (measure, _, _) in TASKS.items():
         runs = load(options.data / task, measure)
         refs = floor_and_ceiling(options.data / task, measure)
         data[task] = (runs, refs)
-        lines += table(task, runs, refs) + [""]
+        lines += table(task, runs, refs, finished_runs(options.data / task)) + [""]
     (options.out / "arm_search.md").write_text("\n".join(lines))
     figure(data, options.out / "fig_arm_search.png")
     print(f"arm search: {options.out / 'arm_search.md'}, {options.out / 'fig_arm_search.png'}")

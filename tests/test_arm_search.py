@@ -42,6 +42,9 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     base = runs[("base", "0.98")][1]
     assert arm_search.at_minutes(base, 15) == 0.5  # the evaluation at 15 core-min
     assert arm_search.at_minutes(base, 60) is None  # the run stopped at 40
+    assert arm_search.at_minutes(base, 60, finished=True) == 0.5  # it ran its budget in 40
+    (task / "PlanarArm-v0__fixed0.98__base__s1" / "final.json").write_text("{}")
+    assert arm_search.finished_runs(task) == {("base", "0.98", 1)}
     assert arm_search.took_off(runs[("utd2", "0.98")][1], 0.5) == (20_000, 20.0)
     lines = arm_search.table("search_arm_episodic", runs, refs)
     utd2 = next(line for line in lines if line.startswith("| utd2 | 0.98"))
