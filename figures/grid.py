@@ -76,6 +76,10 @@ ARM_CANDIDATES = {
     # the chain of goals (figures/arm_probe.md: V 5.0 where the return is -0.003 at gamma 0.98)
     "wsher_slow": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--tau", "0.001"],
+    # continuing arm: the critics' learning rate of common SAC code (3e-4), against the same
+    # overestimation (the search's learners run 5 replay rows per env step at 1e-3)
+    "wsher_qlr": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
+                  "--q-lr", "0.0003"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged;
     # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps (arm_probe.md)
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
