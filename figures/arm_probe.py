@@ -21,8 +21,8 @@ With --continuing-episodes N it also plays each run's greedy policy (the tanh of
 as the evaluations do) on the continuing arm, whichever arm it was trained on, for N episodes of
 the continuing id's 5,000 steps (its other env arguments as the run's), and splits what ends the
 paths: per attempted path (a completed path, or the one a collision or the time limit cut), the
-share completed, cut by a collision, and left unfinished at the time limit with the arm stuck (no
-goal in its last 1,000 steps). An episodic run trained on one goal per episode meets there the
+share completed, cut by a collision, and cut by the time limit with no goal in its last 1,000
+steps (stuck) or with one (moving). An episodic run trained on one goal per episode meets there the
 continuing arm's chain of goals: it tells whether a per-path failure rate, not the continuing
 training, is what keeps the paths per episode low.
 """
@@ -156,45 +156,59 @@ CONTINUING_ID = "PlanarArmContinuing-v0"
 STUCK_STEPS = 1_000  # a time limit with no goal in this many last steps: the arm got stuck
 
 
-def greedy_continuing(folder, episodes):
-    """A run's greedy policy on the continuing arm: its paths per episode and what ends the paths
-    (dict)."""
-    args, actor, _, _, trained = load_run(folder)
-    trained_on = args.env_id
-    args = dataclasses.replace(args, env_id=CONTINUING_ID, max_episode_steps=None)
-    env = sac_adg.make_env(args)
+def split_paths(env, policy, episodes, first_seed):
+    """Play `episodes` episodes of `policy` (obs -> action), episode k seeded first_seed + k, and
+    split what ends each attempted path. Every episode ends with one path it did not complete:
+    cut by a collision, or by the time limit with no goal in its last STUCK_STEPS steps (stuck)
+    or with one (moving). Returns a dict: paths (mean per episode), completed, collided, stuck,
+    moving (shares of the attempted paths, summing to 1), steps_per_path (mean steps of a
+    completed path, nan if none) and episodes."""
     paths = []
     collisions = 0
     stuck = 0
-    unfinished = 0  # time limits with a goal in the last STUCK_STEPS steps
+    moving = 0
     steps_per_path = []
     for episode in range(episodes):
-        obs = env.reset(seed=args.seed + PROBE_SEED + episode)[0]
+        obs = env.reset(seed=first_seed + episode)[0]
         done = False
         since_goal = 0
-        count = 0
+        paths_this_episode = 0
         while not done:
-            obs, _, terminated, truncated, info = env.step(actor.act(obs, deterministic=True))
+            obs, _, terminated, truncated, info = env.step(policy(obs))
             since_goal += 1
             if info["goal_reached"]:
-                count += 1
+                paths_this_episode += 1
                 steps_per_path.append(since_goal)
                 since_goal = 0
             done = terminated or truncated
-        paths.append(count)
+        paths.append(paths_this_episode)
         if info["collision"]:
             collisions += 1
         elif since_goal >= STUCK_STEPS:
             stuck += 1
         else:
-            unfinished += 1
+            moving += 1
+    attempts = sum(paths) + episodes
+    mean_steps = math.nan
+    if steps_per_path:
+        mean_steps = float(np.mean(steps_per_path))
+    return dict(paths=float(np.mean(paths)), completed=sum(paths) / attempts,
+                collided=collisions / attempts, stuck=stuck / attempts, moving=moving / attempts,
+                steps_per_path=mean_steps, episodes=episodes)
+
+
+def greedy_continuing(folder, episodes):
+    """A run's greedy policy on the continuing arm: split_paths' dict, with run (the folder's
+    name), trained (env steps) and trained_on (the env id it trained on)."""
+    args, actor, _, _, trained = load_run(folder)
+    trained_on = args.env_id
+    args = dataclasses.replace(args, env_id=CONTINUING_ID, max_episode_steps=None)
+    env = sac_adg.make_env(args)
+    def greedy(obs):
+        return actor.act(obs, deterministic=True)
+    result = split_paths(env, greedy, episodes, args.seed + PROBE_SEED)
     env.close()
-    attempts = sum(paths) + episodes  # every episode ends with one path not completed
-    return dict(run=Path(folder).name, trained=trained, trained_on=trained_on,
-                paths=float(np.mean(paths)), completed=sum(paths) / attempts,
-                collided=collisions / attempts, stuck=stuck / attempts,
-                unfinished=unfinished / attempts, episodes=episodes,
-                steps_per_path=float(np.mean(steps_per_path)) if steps_per_path else math.nan)
+    return dict(run=Path(folder).name, trained=trained, trained_on=trained_on, **result)
 
 
 def main(argv=None):
@@ -225,16 +239,16 @@ def main(argv=None):
     if options.continuing_episodes > 0:
         lines += ["", f"Greedy on the continuing arm ({options.continuing_episodes} episodes of "
                   "5,000 steps per run): paths per episode, and per attempted path the share "
-                  "completed, cut by a collision, or left at the time limit with the arm stuck "
-                  f"(no goal in its last {STUCK_STEPS:,} steps) or still moving.", "",
+                  "completed, cut by a collision, or cut by the time limit with no goal in its "
+                  f"last {STUCK_STEPS:,} steps (stuck) or with one (moving).", "",
                   "| run | trained on | trained (env steps) | paths per episode | completed | "
-                  "collision | stuck | still moving | steps per completed path |",
+                  "collision | stuck | moving | steps per completed path |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for folder in options.runs:
             r = greedy_continuing(folder, options.continuing_episodes)
             lines.append(f"| {r['run']} | {r['trained_on']} | {r['trained']:,} | "
                          f"{r['paths']:.1f} | {r['completed']:.1%} | {r['collided']:.1%} | "
-                         f"{r['stuck']:.1%} | {r['unfinished']:.1%} | "
+                         f"{r['stuck']:.1%} | {r['moving']:.1%} | "
                          f"{r['steps_per_path']:.1f} |")
     print("\n".join(lines))
     if options.out:

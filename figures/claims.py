@@ -3,32 +3,9 @@ claims, checked on the eval scores"."""
 
 import numpy as np
 
-from stats import COIN_MEETING, PAIRING_RULE, compare  # this folder, as the imports below
-from tables import fmt_interval
+from stats import COIN_MEETING, PAIRING_RULE, compare, used_intervals  # this folder, as below
+from tables import fmt_interval, other_reading, reading
 from tasks import label
-
-
-def reading(comparison):
-    """A comparison's two readings, the one its verdict uses first: "paired −1.9 [−9.7, +5.9] ...
-    (used); unpaired ..."."""
-    c = comparison
-    unpaired = (f"unpaired {c['diff']:+.3g} [{c['welch'][0]:+.3g}, {c['welch'][1]:+.3g}] (Welch; "
-                f"bootstrap [{c['boot'][0]:+.3g}, {c['boot'][1]:+.3g}])")
-    if c["paired_diff"] is None:
-        return unpaired + " (used; no shared seeds to pair)"
-    paired = (f"paired {c['paired_diff']:+.3g} [{c['paired_t'][0]:+.3g}, {c['paired_t'][1]:+.3g}] "
-              f"(t; bootstrap [{c['paired_boot'][0]:+.3g}, {c['paired_boot'][1]:+.3g}]), "
-              f"r = {c['r']:.2f} [{c['r_interval'][0]:+.2f}, {c['r_interval'][1]:+.2f}]")
-    if c["uses"] == "paired":
-        return f"{paired} (used); {unpaired}"
-    return f"{unpaired} (used); {paired}"
-
-
-def used_intervals(comparison):
-    """The two CIs (t or Welch, and bootstrap) of the reading the verdict uses."""
-    if comparison["uses"] == "paired":
-        return comparison["paired_t"], comparison["paired_boot"]
-    return comparison["welch"], comparison["boot"]
 
 
 def claims_table(results):
@@ -38,7 +15,8 @@ def claims_table(results):
     0 (stats.compare); otherwise the verdict says 'not resolved'."""
     lines = ["### The paper's claims, checked on the eval scores", "",
              "Eval score: each finished run's mean over the evaluations in its last 20% of steps. "
-             f"Each difference is read two ways, and the verdict uses one: {PAIRING_RULE}. It is "
+             f"Each difference is read two ways, and the verdict uses one: {PAIRING_RULE}; "
+             "where the other reading disagrees, the verdict says what that one gives. It is "
              "resolved where both 95% CIs of that reading exclude 0 (paired: the t and the "
              "bootstrap CI of the mean per-seed difference; unpaired: Welch's t and the bootstrap "
              "CI); means are shown with their Student t CI. The "
@@ -86,15 +64,20 @@ def claims_table(results):
                          f"{verdict} |")
         else:
             beaten = [k for k in ranked if against[k]["sign"] > 0]
+            below = [k for k in ranked if against[k]["sign"] < 0]
             verdict = ("holds: above every fixed γ" if len(beaten) == len(ranked) else
-                       f"fails: below {label(best)}" if against[best]["sign"] < 0 else
+                       f"fails: below {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: above {len(beaten)} of {len(ranked)} fixed γ, not resolved "
                        f"from {', '.join(label(k) for k in ranked if k not in beaten)}")
+            verdict += other_reading(against[best], f"adaptive above {label(best)}",
+                                     f"adaptive below {label(best)}")
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | "
                          f"{verdict} |")
         met = np.array(list(finals["adaptive"].values()))
+        # the fixed gamma not resolved below the best (its mean is the highest; with seeds not
+        # all shared a paired reading may even put another above it)
         top = [k for k in ranked
-               if k == best or compare(by_seed[best], by_seed[k])["sign"] == 0]
+               if k == best or compare(by_seed[best], by_seed[k])["sign"] <= 0]
         def nearest_fixed(gamma):
             return f"fixed{min((float(k[5:]) for k in fixed), key=lambda g: abs(g - gamma))!r}"
         def meets_near_best(gamma):
@@ -125,6 +108,8 @@ def claims_table(results):
             verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
                        f"holds: {label(highest)} has the best mean" if highest == best else
                        f"not resolved: {label(best)} has the higher mean")
+            verdict += other_reading(over_highest[best], f"{label(best)} above {label(highest)}",
+                                     f"{label(best)} below {label(highest)}")
             lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} "
                          f"{fmt_interval(fixed[highest])}; best fixed, {label(best)}, "
                          f"{fmt_interval(fixed[best])}; it − {label(highest)}: "
@@ -140,6 +125,8 @@ def claims_table(results):
                        f"fails: above {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: below {len(above)} of {len(others)} other settings, not "
                        f"resolved from {', '.join(label(k) for k in others if k not in above)}")
+            verdict += other_reading(over_099[worst], f"γ = 0.99 below {label(worst)}",
+                                     f"γ = 0.99 above {label(worst)}")
             lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 "
                          f"{fmt_interval(fixed['fixed0.99'])}; the lowest of the others, "
                          f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99: "

@@ -479,8 +479,8 @@ def meeting_figure(results, out):
                     label=slope_text)
         ax.axvline(PAPER_MEETING[task], color="black", ls=":", lw=1,
                    label="the paper's meeting γ1")
-        ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="γ1 where it met "
-               "γ2 (adaptive); γ (fixed)", ylabel=EVAL_LABELS[task])
+        ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="final γ1 "
+               "(adaptive: where it met γ2); γ (fixed)", ylabel=EVAL_LABELS[task])
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     fig.suptitle("Does where γ1 meets decide how adaptive does? Eval score against the meeting "
                  "γ1", fontsize=10)

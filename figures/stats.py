@@ -158,14 +158,6 @@ def difference_ci(a, b, n_boot=10_000, level=0.95, seed=0):
     return tuple(np.percentile(diffs, [50 * (1 - level), 50 * (1 + level)]))
 
 
-def resolved_difference(a, b):
-    """(mean(a) - mean(b), its Welch CI, its bootstrap CI, sign): sign +1 or -1 only where both CIs
-    exclude 0, else 0."""
-    welch, boot = welch_interval(a, b), difference_ci(a, b)
-    sign = 1 if min(welch[0], boot[0]) > 0 else -1 if max(welch[1], boot[1]) < 0 else 0
-    return float(np.mean(a) - np.mean(b)), welch, boot, sign
-
-
 # The rule that picks an interval for a claim, written once: seeds are shared across settings
 # (seed s gives every setting the same warm-up and evaluation episodes), so two settings' seed
 # scores may move together. Where they do, the per-seed differences are the sharper comparison.
@@ -215,8 +207,9 @@ def compare(a, b):
     picks. Returns a dict: diff (mean a - mean b), welch and boot (the unpaired CIs), shared (the
     seeds both ran), paired_diff with paired_t and paired_boot (the mean per-seed difference and its
     t and bootstrap CIs; None below 2 shared seeds), r and r_interval (over the shared seeds),
-    uses ('paired' or 'unpaired') and sign (+1 or -1 where both CIs of the reading used exclude 0,
-    else 0)."""
+    uses ('paired' or 'unpaired'), sign (+1 or -1 where both CIs of the reading used exclude 0,
+    else 0) and other_sign (the same of the reading not used; None without a paired reading).
+    Per-seed differences that are all equal give a paired CI of zero width (resolved unless 0)."""
     values_a, values_b = list(a.values()), list(b.values())
     welch, boot = welch_interval(values_a, values_b), difference_ci(values_a, values_b)
     shared = sorted(set(a) & set(b))
@@ -236,18 +229,31 @@ def compare(a, b):
         result["r_interval"] = r_interval
         if r_interval[0] > 0:
             result["uses"] = "paired"
+    unpaired_sign = interval_sign(welch, boot)
+    paired_sign = None
+    if result["paired_t"] is not None:
+        paired_sign = interval_sign(result["paired_t"], result["paired_boot"])
     if result["uses"] == "paired":
-        result["sign"] = interval_sign(result["paired_t"], result["paired_boot"])
+        result["sign"] = paired_sign
+        result["other_sign"] = unpaired_sign
     else:
-        result["sign"] = interval_sign(welch, boot)
+        result["sign"] = unpaired_sign
+        result["other_sign"] = paired_sign
     return result
+
+
+def used_intervals(comparison):
+    """The two CIs (t or Welch, and bootstrap) of the reading a comparison's verdict uses."""
+    if comparison["uses"] == "paired":
+        return comparison["paired_t"], comparison["paired_boot"]
+    return comparison["welch"], comparison["boot"]
 
 
 def slope_interval(x, y, n_boot=10_000, level=0.95, seed=0):
     """Least-squares slope of y on x over seeds, with its t CI (n - 2 degrees of freedom) and a
     percentile bootstrap CI (seeds resampled with their (x, y) pair; resamples with one distinct
     x skipped). Returns (slope, intercept, t CI, bootstrap CI, Pearson r); the CIs are None below
-    3 seeds."""
+    3 seeds, and all five are nan (the CIs None) where every x is the same."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     if np.ptp(x) == 0:  # every seed at one x: no slope
         return math.nan, math.nan, None, None, math.nan

@@ -11,9 +11,9 @@ import re
 import numpy as np
 
 from logs import adaptive_runs, read_csv, timed_processes  # this folder, as the imports below
-from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, eval_score,
-                   eval_score_before, eval_scores, interval_sign, last_rise,
-                   resolved_difference, seeds_for_precision, slope_interval, t_interval,
+from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, compare,
+                   eval_score, eval_score_before, eval_scores, eval_scores_by_seed,
+                   interval_sign, last_rise, seeds_for_precision, slope_interval, t_interval,
                    take_off_step, weighted_tail_mean)
 from tasks import PAPER, TASKS, label, seed_count, setting_order
 
@@ -40,6 +40,37 @@ def fmt_interval(values):
         return f"{np.mean(values):.4g}"
     low, high = t_interval(values)
     return f"{np.mean(values):.4g} [{low:.4g}, {high:.4g}]"
+
+
+def reading(comparison):
+    """A comparison's (stats.compare) two readings, the one its verdict uses first: "paired −1.9
+    [−9.7, +5.9] (t; bootstrap [...]), r = 0.81 [...], 5 shared seeds (used); unpaired ..."."""
+    c = comparison
+    unpaired = (f"unpaired {c['diff']:+.3g} [{c['welch'][0]:+.3g}, {c['welch'][1]:+.3g}] (Welch; "
+                f"bootstrap [{c['boot'][0]:+.3g}, {c['boot'][1]:+.3g}])")
+    if c["paired_diff"] is None:
+        return unpaired + " (used; fewer than 2 shared seeds to pair)"
+    paired = (f"paired {c['paired_diff']:+.3g} [{c['paired_t'][0]:+.3g}, {c['paired_t'][1]:+.3g}] "
+              f"(t; bootstrap [{c['paired_boot'][0]:+.3g}, {c['paired_boot'][1]:+.3g}]), "
+              f"r = {c['r']:.2f} [{c['r_interval'][0]:+.2f}, {c['r_interval'][1]:+.2f}], "
+              f"{len(c['shared'])} shared seeds")
+    if c["uses"] == "paired":
+        return f"{paired} (used); {unpaired}"
+    return f"{unpaired} (used); {paired}"
+
+
+def other_reading(comparison, higher, lower):
+    """'' where the reading a verdict does not use agrees with it, else what that reading says,
+    ' (the paired reading: not resolved)'; higher, lower: what +1 and -1 say ('adaptive above
+    γ = 0.7')."""
+    other = comparison["other_sign"]
+    if other is None or other == comparison["sign"]:
+        return ""
+    name = "unpaired"
+    if comparison["uses"] == "unpaired":
+        name = "paired"
+    said = {1: f"resolved, {higher}", -1: f"resolved, {lower}", 0: "not resolved"}[other]
+    return f" (the {name} reading: {said})"
 
 
 def training_table(task, runs, finals, counts, critics):
@@ -155,12 +186,13 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, refe
     if (fixed and adaptive
             and min(len(scores[adaptive]), *(len(scores[k]) for k in fixed)) > 1):
         best = max(fixed, key=lambda k: np.mean(scores[k]))
-        diff, welch, boot, sign = resolved_difference(scores[adaptive], scores[best])
-        verdict = {1: "adaptive higher", -1: "adaptive lower", 0: "no difference resolved"}[sign]
+        by_seed = eval_scores_by_seed(evals)
+        comparison = compare(by_seed[adaptive], by_seed[best])
+        verdict = {1: "adaptive higher", -1: "adaptive lower",
+                   0: "no difference resolved"}[comparison["sign"]]
         lines += ["", f"Adaptive − the fixed γ with the best mean ({label(best)}): "
-                  f"**{diff:+.4g}**, 95% CI [{welch[0]:+.4g}, {welch[1]:+.4g}] (Welch t), "
-                  f"[{boot[0]:+.4g}, {boot[1]:+.4g}] (bootstrap over seeds, each setting "
-                  f"resampled on its own): {verdict} (resolved only where both exclude 0)."]
+                  f"{reading(comparison)}: **{verdict}** (resolved only where both 95% CIs of "
+                  "the reading used exclude 0; the rule that picks it: the claims table)."]
     return "\n".join(lines) + "\n"
 
 

@@ -44,16 +44,50 @@ def test_probe_of_a_tiny_run(tmp_path):
     assert result["states"] == 0 or math.isfinite(result["mean_v"])
 
 
-def test_greedy_continuing_play_of_an_episodic_run_splits_every_path(tmp_path):
+class ScriptedArm:
+    """A stand-in env whose episodes follow scripts: {step: 'goal' or 'collision'}, and a length at
+    which the time limit cuts the episode."""
+
+    def __init__(self, scripts):
+        self.scripts = scripts
+        self.episode = -1
+
+    def reset(self, seed=None):
+        self.episode += 1
+        self.t = 0
+        return 0.0, {}
+
+    def step(self, action):
+        self.t += 1
+        events, length = self.scripts[self.episode]
+        event = events.get(self.t)
+        info = {"goal_reached": event == "goal", "collision": event == "collision"}
+        return 0.0, 0.0, event == "collision", self.t == length, info
+
+
+def test_split_paths_counts_each_ending_once():
+    scripts = [({3: "goal", 9: "goal", 12: "collision"}, 5000),  # 2 paths, then a collision
+               ({2: "goal"}, 1500),  # a path, then 1,498 steps without a goal: stuck
+               ({10: "goal", 600: "goal"}, 1000),  # 2 paths, the last 400 steps before the cut
+               ({}, 1000)]  # no goal in 1,000 steps: stuck
+    result = arm_probe.split_paths(ScriptedArm(scripts), lambda obs: 0.0, 4, 0)
+    assert result["paths"] == 5 / 4 and result["episodes"] == 4
+    attempts = 5 + 4
+    assert result["completed"] == pytest.approx(5 / attempts)
+    assert result["collided"] == pytest.approx(1 / attempts)
+    assert result["stuck"] == pytest.approx(2 / attempts)
+    assert result["moving"] == pytest.approx(1 / attempts)
+    assert result["steps_per_path"] == pytest.approx((3 + 6 + 2 + 10 + 590) / 5)
+
+
+def test_greedy_continuing_plays_an_episodic_run_on_the_continuing_arm(tmp_path):
     run_dir = tmp_path / "episodic"
     sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", gamma="0.9", total_steps=300,
                                learning_starts=200, hidden="16", batch_size=32, buffer_size=5000,
                                eval_every=0, run_dir=str(run_dir), progress=False))
-    result = arm_probe.greedy_continuing(run_dir, 2)
-    assert result["trained_on"] == "PlanarArm-v0" and result["episodes"] == 2
-    shares = ("completed", "collided", "stuck", "unfinished")
-    assert sum(result[k] for k in shares) == pytest.approx(1.0)
-    attempts = 2 * result["paths"] + 2
-    assert result["completed"] * attempts == pytest.approx(2 * result["paths"])
-    # every episode ends with one path not completed: at most one collision per episode
-    assert result["collided"] * attempts <= 2 + 1e-9
+    result = arm_probe.greedy_continuing(run_dir, 1)
+    assert result["trained_on"] == "PlanarArm-v0" and result["trained"] == 300
+    assert result["episodes"] == 1 and result["run"] == "episodic"
+    # one continuing episode: it ends by a collision or at the continuing id's 5,000 steps
+    assert result["collided"] + result["stuck"] + result["moving"] == pytest.approx(
+        1 / (result["paths"] + 1))

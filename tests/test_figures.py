@@ -388,7 +388,8 @@ def test_eval_scores_their_intervals_and_the_difference_to_the_best_fixed_gamma(
     table = tables.eval_table("tetris", evals, left_out=2)
     low, high = stats.t_interval([11.0, 12, 13, 14, 15])
     assert f"| adaptive (5 seeds) | 13 [{low:.4g}, {high:.4g}] |" in table and "| γ = 0.9 (5 seeds) | 8 [" in table
-    assert "(γ = 0.9): **+5**" in table and "adaptive higher" in table and "2 unfinished runs left out" in table
+    # the seeds move together (r = 1): the paired reading
+    assert "(γ = 0.9): paired +5 [" in table and "**adaptive higher**" in table and "2 unfinished runs left out" in table
     # started: at least 5% of the best mean (13): 0.65; gamma = 0.5's seeds score 1.1-1.5, all started
     assert "| 5 of 5 | +0% | 1.1, 1.2, 1.3, 1.4, 1.5 |" in table  # constant curves: no rise
     evals["fixed0.5"] = {s: (steps, np.full(10, 0.1 * s)) for s in range(1, 6)}  # 0.1-0.5: none above 0.65
@@ -417,8 +418,13 @@ def test_take_off_table_by_hand():
     assert "20% needs" in tables.eval_table("tetris", spread)
     low, high = stats.difference_ci([1.0, 2, 3], [1.0, 2, 3])
     assert low < 0 < high
-    assert stats.resolved_difference([1.0, 2, 3], [1.0, 2, 3])[3] == 0
-    assert stats.resolved_difference([11.0, 12, 13], [1.0, 2, 3])[3] == 1
+    same = {1: 1.0, 2: 2.0, 3: 3.0}
+    assert stats.compare(same, same)["sign"] == 0
+    assert stats.compare({1: 11.0, 2: 12.0, 3: 13.0}, same)["sign"] == 1
+    # resolved only where both intervals exclude 0
+    assert stats.interval_sign((1, 2), (-1, 2)) == 0 and stats.interval_sign((1, 2), (0.5, 2)) == 1
+    assert stats.interval_sign((-2, -1), (-3, 0.1)) == 0
+    assert stats.interval_sign((-2, -1), (-3, -0.1)) == -1
     # t_2 x 1 / sqrt(3) = 2.48 > 2; t_3 x 1 / 2 = 1.59 <= 2
     assert stats.seeds_for_precision([9.0, 10, 11]) == 4
     # half-width 0.5 needs (2 x 1 / 0.5)^2 and more
@@ -765,6 +771,16 @@ def test_pairing_needs_four_shared_seeds():
     a_more = {seed: SEED_EFFECT[seed] + 1.0 for seed in SEED_EFFECT}
     c = stats.compare(a_more, b)
     assert c["shared"] == [1, 2, 3] and c["uses"] == "unpaired"
+    assert c["r"] == pytest.approx(np.corrcoef([a_more[s] for s in (1, 2, 3)],
+                                               [b[s] for s in (1, 2, 3)])[0, 1])
+
+
+def test_pairs_are_matched_by_seed_not_by_position():
+    a = {seed: SEED_EFFECT[seed] + 1.0 + JITTER[seed] for seed in (6, 3, 1, 5, 2, 4)}
+    b = {seed: SEED_EFFECT[seed] for seed in sorted(SEED_EFFECT)}
+    c = stats.compare(a, b)
+    assert c["uses"] == "paired" and c["sign"] == 1
+    assert c["paired_diff"] == pytest.approx(1.0 + np.mean(list(JITTER.values())))
 
 
 def test_correlation_interval_is_fishers_z():
@@ -790,9 +806,38 @@ def test_the_claims_table_uses_the_paired_reading_where_seeds_correlate():
     table = claims.claims_table({"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75,
                                              "fixed0.99": fixed99}, finals)})
     row = next(r for r in table.splitlines() if r.startswith("| adaptive beats every fixed γ"))
-    assert row.endswith("| holds: above every fixed γ |")  # unpaired, 2 in a spread of 70: unresolved
+    # unpaired, 2 in a spread of 70 is not resolved: the verdict says so too
+    assert row.endswith("| holds: above every fixed γ (the unpaired reading: not resolved) |")
     assert "paired +2.01 [" in row and "(used); unpaired +2" in row
+    assert "6 shared seeds" in row
     assert stats.PAIRING_RULE in table
+
+
+def test_every_verdict_uses_the_paired_reading_where_seeds_correlate():
+    finals = {"adaptive": {seed: 0.8 for seed in SEED_EFFECT}}
+    def shifted(by):
+        return {seed: 0.01 * effect + by + 0.001 * JITTER[seed]
+                for seed, effect in SEED_EFFECT.items()}
+    def verdicts(task, scores):
+        table = claims.claims_table({task: (scores, finals)})
+        return {r.split(" | ")[0]: r.split(" | ")[-1]
+                for r in table.splitlines() if r.startswith("| ")}
+    # near the best: 0.003 apart in a seed spread of 0.7 (scores 0.1-0.8 + 0.9): unpaired, a CI far
+    # past +-10%; paired, well inside
+    rows = verdicts("arm_episodic", {"adaptive": shifted(0.903), "fixed0.98": shifted(0.9),
+                                     "fixed0.5": shifted(0.0)})
+    assert rows["| adaptive is near the best fixed γ"].startswith("holds")
+    assert rows["| the highest fixed γ is best"].startswith("holds")
+    # adaptive resolved (paired) below gamma 0.9, which is not the best by mean: the claim fails
+    wide = {seed: 5.0 * (seed % 2) for seed in SEED_EFFECT}  # high mean, no relation to the seeds
+    rows = verdicts("tetris", {"adaptive": shifted(0.0), "fixed0.9": shifted(0.05),
+                               "fixed0.75": {s: v + 0.5 for s, v in wide.items()}})
+    assert rows["| adaptive beats every fixed γ"].startswith("fails: below γ = 0.9")
+    # gamma 0.99 resolved (paired) below the lowest other setting
+    rows = verdicts("arm_continuing", {"adaptive": shifted(2.0), "fixed0.75": shifted(1.0),
+                                       "fixed0.99": shifted(0.9)})
+    assert rows["| γ = 0.99 is worst"] == ("holds: below every other setting "
+                                          "(the unpaired reading: not resolved) |")
 
 
 # ---- eval score against the meeting point ---------------------------------------------------------
@@ -802,6 +847,10 @@ def test_the_slope_of_score_on_meeting_point_is_found_with_its_interval(tmp_path
     rising = {seed: 100 * gamma + wobble[seed] for seed, gamma in met.items()}  # +1 per +0.01
     slope, _, t_ci, boot, r = stats.slope_interval(list(met.values()), list(rising.values()))
     assert slope == pytest.approx(100, abs=5) and t_ci[0] > 80 and boot[0] > 80 and r > 0.99
+    # by hand: slope 0.6, SSR 2.4, s^2 = 2.4 / 3, Sxx = 10, t_0.975,3 = 3.1824: 0.6 -+ 0.9001
+    slope, intercept, t_ci, _, _ = stats.slope_interval([1, 2, 3, 4, 5], [2, 4, 5, 4, 5])
+    assert (slope, intercept) == (pytest.approx(0.6), pytest.approx(2.2))
+    assert t_ci == (pytest.approx(-0.3001, abs=1e-3), pytest.approx(1.5001, abs=1e-3))
     flat = {seed: 50 + 10 * wobble[seed] for seed in met}  # no relation to where gamma1 met
     fixed = {"fixed0.7": {seed: 60.0 + seed for seed in met}}
     results = {"tetris": ({"adaptive": rising, **fixed}, {"adaptive": met}),
