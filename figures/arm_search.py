@@ -42,6 +42,12 @@ def read_evals(run):
     return by_step
 
 
+def run_key(run):
+    """(candidate, gamma, seed) of a search run folder <env>__fixed<gamma>__<candidate>__s<seed>."""
+    name, seed = run.name.rsplit("__s", 1)
+    return name.split("__")[-1], name.split("__")[1].removeprefix("fixed"), int(seed)
+
+
 def load(folder, measure):
     """{(candidate, gamma): {seed: [(step, core-minutes, score)]}} of a search grid's runs."""
     runs = {}
@@ -50,15 +56,13 @@ def load(folder, measure):
     for run in sorted(Path(folder).iterdir()):
         if "__s" not in run.name or not (run / "evals.csv").exists():
             continue
-        name, seed = run.name.rsplit("__s", 1)
-        candidate = name.split("__")[-1]
-        gamma = name.split("__")[1].removeprefix("fixed")
+        candidate, gamma, seed = run_key(run)
         evals = []
         for step, rows in sorted(read_evals(run).items()):
             minutes = max(float(row["train_cpu_s"]) for row in rows) / 60
             score = float(np.mean([float(row[measure]) for row in rows]))
             evals.append((step, minutes, score))
-        runs.setdefault((candidate, gamma), {})[int(seed)] = evals
+        runs.setdefault((candidate, gamma), {})[seed] = evals
     return runs
 
 
@@ -74,8 +78,7 @@ def finished_runs(folder):
         return found
     for run in Path(folder).iterdir():
         if "__s" in run.name and (run / "final.json").exists():
-            name, seed = run.name.rsplit("__s", 1)
-            found.add((name.split("__")[-1], name.split("__")[1].removeprefix("fixed"), int(seed)))
+            found.add(run_key(run))
     return found
 
 

@@ -31,11 +31,16 @@ def test_fold_angle_is_where_no_shoulder_angle_collides():
                for sign in (1, -1))
 
 
-def test_probe_of_a_tiny_run(tmp_path):
-    run_dir = tmp_path / "run"
-    sac_adg.train(sac_adg.Args(env_id="PlanarArmContinuing-v0", gamma="0.9", total_steps=300,
+def tiny_run(run_dir, env_id):
+    """A 300-step sac_adg run at gamma 0.9 with a 16-unit net, its checkpoint in run_dir."""
+    sac_adg.train(sac_adg.Args(env_id=env_id, gamma="0.9", total_steps=300,
                                learning_starts=200, hidden="16", batch_size=32, buffer_size=5000,
                                eval_every=0, run_dir=str(run_dir), progress=False))
+    return run_dir
+
+
+def test_probe_of_a_tiny_run(tmp_path):
+    run_dir = tiny_run(tmp_path / "run", "PlanarArmContinuing-v0")
     result = arm_probe.probe(run_dir, 400)
     assert result["trained"] == 300 and result["gamma1"] == pytest.approx(0.9)
     for share in ("folded", "at_stop", "end collision", "end time limit"):
@@ -81,10 +86,7 @@ def test_split_paths_counts_each_ending_once():
 
 
 def test_greedy_continuing_plays_an_episodic_run_on_the_continuing_arm(tmp_path):
-    run_dir = tmp_path / "episodic"
-    sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", gamma="0.9", total_steps=300,
-                               learning_starts=200, hidden="16", batch_size=32, buffer_size=5000,
-                               eval_every=0, run_dir=str(run_dir), progress=False))
+    run_dir = tiny_run(tmp_path / "episodic", "PlanarArm-v0")
     result = arm_probe.greedy_continuing(run_dir, 1)
     assert result["trained_on"] == "PlanarArm-v0" and result["trained"] == 300
     assert result["episodes"] == 1 and result["run"] == "episodic"
