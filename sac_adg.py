@@ -32,6 +32,13 @@ from run_folder import RunFolder, Stopwatch, UserError, arg, evaluation_due, fla
 
 AGENT = "sac_adg"
 ARM_IDS = ("PlanarArm-v0", "PlanarArmContinuing-v0")
+# Training episodes of the continuing arm are cut here (bootstrapped at the cut; evaluations run
+# the env's 5,000 steps). The paper gives no training time limit; in issue 25's search the
+# 5,000-step episodes let the critic's targets chain from goal to goal until V diverged (V 56.8
+# where the return is -0.001, figures/arm_probe_continuing.md), and the cut scored 2.2 paths per
+# evaluation episode against 0.1 at gamma 0.98 (figures/arm_search.md). --max-episode-steps 5000
+# trains on whole episodes as before.
+CONTINUING_TRAINING_STEPS = 200
 
 
 @dataclass
@@ -66,8 +73,9 @@ class Args:
     adapt_every: int = arg(100, "gradient steps per adaptation interval, the paper's 'epoch' "
                                 "(Eq. 12, 23; a row of updates.csv)")
     max_episode_steps: int | None = arg(None, "time limit of a training episode, bootstrapped at "
-                                              "the cut (None: the env's); evaluation episodes "
-                                              "keep --eval-max-steps")
+                                              "the cut (None: 200 on PlanarArmContinuing-v0, "
+                                              "the env id's own elsewhere); evaluation "
+                                              "episodes keep --eval-max-steps")
     env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see "
                                 "arm_env.ArmEnv)")
     eval_every: int = arg(5_000, "env steps between greedy evaluations, and one at the end "
@@ -151,8 +159,13 @@ def hindsight_copies(args):
 
 
 def parse_args(argv=None):
-    """Args from the command line (run_folder.parse_args); checked when the run starts."""
-    return run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
+    """Args from the command line (run_folder.parse_args); checked when the run starts. On the
+    continuing arm, --max-episode-steps left unset becomes CONTINUING_TRAINING_STEPS, so that a
+    run's args.json states the limit it trained with."""
+    args = run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
+    if args.max_episode_steps is None and args.env_id == "PlanarArmContinuing-v0":
+        args.max_episode_steps = CONTINUING_TRAINING_STEPS
+    return args
 
 
 # ---- the adaptive discount factor: Eq. 13, 12, 23 (as in ppo_adg.py) and Eq. 20's target ------

@@ -128,6 +128,13 @@ GRIDS = {
     "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                     gammas=["adaptive", "0.7", "0.98"],
                                     args=["--eval-every", "10000", "--eval-episodes", "50"]),
+    # the same on the continuing arm, with the search's best continuing candidate (wsher_t200:
+    # training episodes cut at 200 steps, bootstrapped) and its 5,000-step evaluations
+    "pilot_planning_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                      total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
+                                      args=["--eval-every", "25000", "--eval-episodes", "10",
+                                            "--eval-max-steps", "5000",
+                                            "--max-episode-steps", "200"]),
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
@@ -138,8 +145,10 @@ GRIDS = {
                                   # 0.9, 0.98: does a longer horizon help the continuing learner?
                                   total_steps=300_000, gammas=["0.75", "0.9", "0.98", "0.99"],
                                   variants=ARM_CANDIDATES,
+                                  # whole 5,000-step training episodes, as the search ran
+                                  # (wsher_t200's own flag comes later and wins)
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
-                                        "--eval-max-steps", "5000"]),
+                                        "--eval-max-steps", "5000", "--max-episode-steps", "5000"]),
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
@@ -203,12 +212,27 @@ def steps_done(run_dir):
         return 0
 
 
-def planned_args(cmd):
-    """The agent's own Args for a planned command line (its defaults filled in), as a dict."""
+def root_module(name):
+    """A module of the repository root (an agent, run_folder), imported by name."""
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    agent = __import__(Path(cmd[1]).stem)
+    return __import__(name)
+
+
+def planned_args(cmd):
+    """The agent's own Args for a planned command line (its defaults filled in), as a dict."""
+    agent = root_module(Path(cmd[1]).stem)
     return vars(agent.parse_args(cmd[2:]))
+
+
+def saved_args(run_dir):
+    """A run folder's args.json; a sac_adg run's as today's flags state it
+    (run_folder.sac_args_as_today), so that a run made before a default changed still matches a
+    plan that spells the old value out."""
+    saved = json.loads((Path(run_dir) / "args.json").read_text())
+    if "policy_lr" in saved:  # sac_adg.py's
+        return root_module("run_folder").sac_args_as_today(saved)
+    return saved
 
 
 def differences(run_args, planned, free=FREE):
@@ -225,7 +249,7 @@ def run_state(run_dir, cmd):
     run."""
     if not (run_dir / "args.json").exists() or not (run_dir / "checkpoint.pt").exists():
         return "new"  # cut off before its first checkpoint (or never started): start over
-    run_args, planned = json.loads((run_dir / "args.json").read_text()), planned_args(cmd)
+    run_args, planned = saved_args(run_dir), planned_args(cmd)
     changed = differences(run_args, planned)
     if changed:
         what = ("another version of the agent" if changed == ["version"]
@@ -247,7 +271,7 @@ def committed_state(committed, cmd):
     on a fresh clone."""
     if not (committed / "final.json").exists() or not (committed / "args.json").exists():
         return None
-    run_args, planned = json.loads((committed / "args.json").read_text()), planned_args(cmd)
+    run_args, planned = saved_args(committed), planned_args(cmd)
     same = not differences(run_args, planned) and run_args["total_steps"] == planned["total_steps"]
     return "finished" if same else None
 
@@ -257,7 +281,7 @@ def check_collect(run_dir, target, force):
     arguments or another budget (unless force)."""
     if force or not (target / "args.json").exists() or not (run_dir / "args.json").exists():
         return
-    committed, ours = (json.loads((d / "args.json").read_text()) for d in (target, run_dir))
+    committed, ours = (saved_args(d) for d in (target, run_dir))
     changed = differences(committed, ours, free=[k for k in FREE if k != "total_steps"])
     if changed:
         raise GridError(f"{rel(target)} holds a committed run with other {', '.join(changed)} than "

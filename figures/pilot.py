@@ -47,16 +47,19 @@ PILOTS = {
     # the arm grids' rerun (issue 26): budgets in units of 50k steps
     "pilot_planning_episodic": ("arm_episodic", "Episodic arm, planning learner, goals anywhere, "
                                 "success ratio", 50_000),
+    "pilot_planning_continuing": ("arm_continuing", "Continuing arm, planning learner, goals "
+                                  "anywhere, paths per 5,000-step episode", 50_000),
 }
 GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic",
            "pilot_arm_wide_goals": "arm_episodic", "pilot_arm_continuing": "arm_continuing",
-           "pilot_planning_episodic": "arm_episodic"}
+           "pilot_planning_episodic": "arm_episodic", "pilot_planning_continuing": "arm_continuing"}
 # a pilot's setting run by the same command elsewhere (one of the search's runs): read from there
 BORROWED = {"pilot_planning_episodic": {
     "fixed0.98": "search_arm_episodic/PlanarArm-v0__fixed0.98__wsher__s1"}}
 # a grid's budget row comes from its newest pilot with runs: the planning pilots replace the earlier
 NEWER = {"pilot_arm_episodic": "pilot_planning_episodic",
-         "pilot_arm_wide_goals": "pilot_planning_episodic"}
+         "pilot_arm_wide_goals": "pilot_planning_episodic",
+         "pilot_arm_continuing": "pilot_planning_continuing"}
 SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids may take together
 # the budgets checked, in units of the earlier grid's
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 7.5, 10)

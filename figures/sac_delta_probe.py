@@ -23,7 +23,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ANCHOR = '                    adv_gammas = [state.gamma1, ""]  # the discounts the means are measured at\n'
+ANCHOR = ('                    adv_gammas = [state.gamma1, ""]'
+          '  # the discounts the means are measured at\n')
 PROBE = ANCHOR + '''\
                     with torch.no_grad():
                         q_target_1 = soft_q_target(b_reward, b_terminated, v_next[0], gammas[0])

@@ -4,9 +4,10 @@
 
 Reads one compact run folder per candidate and seed (`<candidate>__s<seed>/` with args.json,
 evals.csv and train.csv, made by `figures/compact.py`) and writes `tetris_search.md` (the table
-docs/agents.md quotes) and `fig_tetris_search.png` (greedy lines per game against core-minutes for every
-candidate; greedy and training lines against env steps for the chosen default). Core-minutes are
-the process CPU time the run spent training (evaluations excluded), from evals.csv's train_cpu_s.
+docs/agents.md quotes) and `fig_tetris_search.png` (greedy lines per game against core-minutes for
+every candidate; greedy and training lines against env steps for the chosen default).
+Core-minutes are the process CPU time the run spent training (evaluations excluded), from
+evals.csv's train_cpu_s.
 `make_figures.py` calls `main` too, so one command rebuilds every figure.
 """
 

@@ -21,6 +21,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import ppo_adg  # noqa: E402
+import run_folder  # noqa: E402
 import sac_adg  # noqa: E402
 from sac_adg import Actor, Critics, adapt_discounts, correction, increase_discount, soft_q_target  # noqa: E402
 from test_ppo_adg import assert_one_line_error, interrupt_and_resume, snapshot  # noqa: E402
@@ -387,6 +388,21 @@ def test_max_episode_steps_is_honoured(env_id, default):
         if terminated or truncated:
             break
     assert (step, terminated, truncated) == (500, False, True)
+
+
+def test_continuing_training_episodes_are_cut_at_200_steps_unless_told():
+    """Issue 25: on the continuing arm --max-episode-steps defaults to 200 (stated in args.json),
+    --max-episode-steps 5000 trains on whole episodes; the episodic arm keeps its own 100."""
+    assert sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"]).max_episode_steps == 200
+    assert time_limits(sac_adg.make_env(sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"]))) == [200]
+    whole = sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0", "--max-episode-steps", "5000"])
+    assert time_limits(sac_adg.make_env(whole)) == [5000]
+    assert sac_adg.parse_args(["--env-id", "PlanarArm-v0"]).max_episode_steps is None
+    # a continuing run made before the cut (max_episode_steps unset) is stated as 5000 today
+    saved = {**vars(sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"])), "max_episode_steps": None}
+    assert run_folder.sac_args_as_today(saved)["max_episode_steps"] == 5000
+    episodic = vars(sac_adg.parse_args(["--env-id", "PlanarArm-v0"]))
+    assert run_folder.sac_args_as_today(episodic)["max_episode_steps"] is None
 
 
 # ---- smoke runs (subprocess, as typed by a user) ---------------------------------------------------
