@@ -209,7 +209,10 @@ def main(argv=None):
              "episodes (figures/references.py). At 15 and 60 core-min: the last evaluation by "
              "then (– where the run stopped short of it; a run that finished its budget sooner "
              "gives its last). Took off: the first evaluation at or above the straight line on "
-             "the same seed's episodes.", ""]
+             "the same seed's episodes. On the continuing arm every candidate but wsher_t200 "
+             "trained on whole 5,000-step episodes (`--max-episode-steps 5000`, which "
+             "`grid.py search_arm_continuing` passes, since the 200-step cut became the "
+             "default).", ""]
     for task, (measure, _, _) in TASKS.items():
         runs = load(options.data / task, measure)
         refs = floor_and_ceiling(options.data / task, measure)
