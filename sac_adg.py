@@ -32,8 +32,8 @@ from run_folder import RunFolder, Stopwatch, UserError, arg, evaluation_due, fla
 
 AGENT = "sac_adg"
 ARM_IDS = ("PlanarArm-v0", "PlanarArmContinuing-v0")
-# Training episodes of the continuing arm are cut here (bootstrapped at the cut; evaluations run
-# the env's 5,000 steps). The paper gives no training time limit; in issue 25's search the
+# Training episodes of the continuing arm are cut here (bootstrapped at the cut; evaluations keep
+# --eval-max-steps). The paper gives no training time limit; in issue 25's search the
 # 5,000-step episodes let the critic's targets chain from goal to goal until V diverged (V 56.8
 # where the return is -0.001, figures/arm_probe_continuing.md), and the cut scored 2.2 paths per
 # evaluation episode against 0.1 at gamma 0.98 (figures/arm_search.md). --max-episode-steps 5000

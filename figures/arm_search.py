@@ -14,6 +14,7 @@ evals.csv's train_cpu_s.
 import argparse
 import csv
 import json
+import shlex
 from pathlib import Path
 
 import matplotlib
@@ -30,7 +31,13 @@ TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "epis
          "search_arm_continuing": ("paths", "paths per episode (greedy)", "continuing arm")}
 MAIN_GAMMA = {"search_arm_episodic": "0.98", "search_arm_continuing": "0.75"}
 MARKS = (15, 60)  # core-minutes at which the table reads each run
-BASELINE = "base"  # sac_adg.py's defaults: its cost per env step is 1x
+BASELINE = "base"  # the learner before the search: its cost per env step is 1x
+# the planning pilot of each task (grid.py pilot_planning_*): its fixed-γ runs at the search's γ
+# are today's defaults, the search's best candidate, run on to the pilot's budget; shown as
+# candidate "default" (they ran on another machine than the search, so their CPU is not compared)
+PILOTS = {"search_arm_episodic": "pilot_planning_episodic",
+          "search_arm_continuing": "pilot_planning_continuing"}
+DEFAULT = "default"
 
 
 def read_evals(run):
@@ -48,6 +55,16 @@ def run_key(run):
     return name.split("__")[-1], name.split("__")[1].removeprefix("fixed"), int(seed)
 
 
+def run_evals(run, measure):
+    """[(step, core-minutes, score)] of one run folder's evaluations."""
+    evals = []
+    for step, rows in sorted(read_evals(run).items()):
+        minutes = max(float(row["train_cpu_s"]) for row in rows) / 60
+        score = float(np.mean([float(row[measure]) for row in rows]))
+        evals.append((step, minutes, score))
+    return evals
+
+
 def load(folder, measure):
     """{(candidate, gamma): {seed: [(step, core-minutes, score)]}} of a search grid's runs."""
     runs = {}
@@ -57,12 +74,20 @@ def load(folder, measure):
         if "__s" not in run.name or not (run / "evals.csv").exists():
             continue
         candidate, gamma, seed = run_key(run)
-        evals = []
-        for step, rows in sorted(read_evals(run).items()):
-            minutes = max(float(row["train_cpu_s"]) for row in rows) / 60
-            score = float(np.mean([float(row[measure]) for row in rows]))
-            evals.append((step, minutes, score))
-        runs.setdefault((candidate, gamma), {})[seed] = evals
+        runs.setdefault((candidate, gamma), {})[seed] = run_evals(run, measure)
+    return runs
+
+
+def load_pilot(folder, gammas, measure):
+    """{(DEFAULT, gamma): {seed: evals}} of a planning pilot's fixed-γ runs at these γ."""
+    runs = {}
+    if not Path(folder).is_dir():
+        return runs
+    for run in sorted(Path(folder).iterdir()):
+        name, _, seed = run.name.rpartition("__s")
+        gamma = name.split("__")[-1].removeprefix("fixed")
+        if gamma in gammas and (run / "evals.csv").exists():
+            runs.setdefault((DEFAULT, gamma), {})[int(seed)] = run_evals(run, measure)
     return runs
 
 
@@ -93,11 +118,31 @@ def at_minutes(evals, minutes, finished=False):
 
 
 def took_off(evals, floor):
-    """(step, core-minutes) of the first evaluation at or above the straight-line floor."""
-    for step, minutes, score in evals:
-        if floor is not None and score >= floor:
+    """(step, core-minutes) of the first evaluation at or above the straight-line floor from
+    which the run stays above it on average: every stretch of evaluations from it or a later one
+    to the last averages at least the floor. A run at the floor whose noise crosses it now and
+    then has not taken off."""
+    if floor is None:
+        return None
+    scores = [score for _, _, score in evals]
+    for index, (step, minutes, score) in enumerate(evals):
+        stays = all(np.mean(scores[later:]) >= floor for later in range(index, len(scores)))
+        if score >= floor and stays:
             return step, minutes
     return None
+
+
+def candidate_flags(task, candidate):
+    """The candidate's flags as a shell would take them, with the task's own training flags
+    (the continuing search's --max-episode-steps 5000) where the candidate does not set them."""
+    if candidate == DEFAULT:
+        return "nothing: today's defaults (the planning pilot's run)"
+    flags = list(grid.ARM_CANDIDATES[candidate])
+    task_args = grid.GRIDS[task].get("args", [])
+    for name, value in zip(task_args[::2], task_args[1::2]):
+        if not name.startswith("--eval") and name not in flags:
+            flags += [name, value]
+    return shlex.join(flags) or "nothing"
 
 
 def last_fifth(evals):
@@ -119,22 +164,26 @@ def fmt(value, digits=2):
     return f"{value:.{digits}f}"
 
 
-def table(task, runs, refs, finished=()):
-    """The task's search table; finished: finished_runs' (candidate, gamma, seed)."""
+def table(task, runs, refs, finished=(), base_runs=None):
+    """The task's search table; finished: finished_runs' (candidate, gamma, seed); base_runs:
+    {seed: evals} of the run whose CPU per step is 1x (None: the task's own BASELINE run)."""
+    if base_runs is None:
+        base_runs = runs.get((BASELINE, MAIN_GAMMA[task]), {})
     measure_name = TASKS[task][1]
     lines = [f"### {TASKS[task][2]} ({measure_name}; goals anywhere)", "",
-             "| candidate | γ | its flags (against today's defaults) | CPU per step vs "
+             "| candidate | γ | its flags | CPU per step vs "
              "base's run | seed | at 15 core-min | at 60 core-min | last (steps, core-min) | "
              "eval score: mean of the last 20% of steps | took off (step, core-min) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    base_costs = [cost_per_step(e) for e in runs.get((BASELINE, MAIN_GAMMA[task]), {}).values()]
+    base_costs = [cost_per_step(e) for e in base_runs.values()]
+    order = [*grid.ARM_CANDIDATES, DEFAULT]
     for key in sorted(runs, key=lambda key: (key[1] != MAIN_GAMMA[task], key[1],
-                                             list(grid.ARM_CANDIDATES).index(key[0]))):
+                                             order.index(key[0]))):
         candidate, gamma = key
-        flags = " ".join(grid.ARM_CANDIDATES[candidate]) or "nothing"
+        flags = candidate_flags(task, candidate)
         costs = [cost_per_step(e) for e in runs[key].values()]
         relative = "–"
-        if base_costs:
+        if base_costs and candidate != DEFAULT:
             relative = f"{np.mean(costs) / np.mean(base_costs):.2f}×"
         for seed, evals in sorted(runs[key].items()):
             step, minutes, score = evals[-1]
@@ -142,12 +191,15 @@ def table(task, runs, refs, finished=()):
             off_text = "not yet"
             if off:
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
-            done = (candidate, gamma, seed) in finished
+            done = (candidate, gamma, seed) in finished or candidate == DEFAULT
+            stopped = ""
+            if not done:
+                stopped = ", stopped"
             lines.append(f"| {candidate} | {gamma} | `{flags}` | {relative} | {seed} | "
                          f"{fmt(at_minutes(evals, MARKS[0], done))} | "
                          f"{fmt(at_minutes(evals, MARKS[1], done))}"
-                         f" | {score:.2f} ({step:,}, {minutes:.0f}) | {last_fifth(evals):.2f} | "
-                         f"{off_text} |")
+                         f" | {score:.2f} ({step:,}, {minutes:.0f}{stopped}) | "
+                         f"{last_fifth(evals):.2f} | {off_text} |")
     for controller, label in (("straight_line", "straight line (floor)"),
                               ("grid_planner", "grid planner (ceiling)")):
         for seed, score in sorted(refs[controller].items()):
@@ -204,20 +256,31 @@ def main(argv=None):
     options = parser.parse_args(argv)
     data = {}
     lines = ["# The arm-learner search (issue 25)", "",
-             "Made by `python figures/arm_search.py` from `figures/data/search_arm_*`. Scores are "
-             "the mean over one evaluation's greedy episodes; the reference rows play the same "
-             "episodes (figures/references.py). At 15 and 60 core-min: the last evaluation by "
-             "then (– where the run stopped short of it; a run that finished its budget sooner "
-             "gives its last). Took off: the first evaluation at or above the straight line on "
-             "the same seed's episodes. On the continuing arm every candidate but wsher_t200 "
-             "trained on whole 5,000-step episodes (`--max-episode-steps 5000`, which "
-             "`grid.py search_arm_continuing` passes, since the 200-step cut became the "
-             "default).", ""]
+             "Made by `python figures/arm_search.py` from `figures/data/search_arm_*` and the "
+             "planning pilots' fixed-γ runs at the search's γ (`figures/data/pilot_planning_*`, "
+             "candidate `default`: today's defaults, which are the search's best candidate). "
+             "Scores are the mean over one evaluation's greedy episodes; the reference rows play "
+             "the same episodes (figures/references.py). At 15 and 60 core-min: the last "
+             "evaluation by then (– where the run stopped short of it; a run that finished its "
+             "budget sooner gives its last); \"stopped\": the run was stopped before its "
+             "budget. Took off: the first evaluation from which the run stays above the straight "
+             "line on the same seed's episodes (it and every later stretch of evaluations "
+             "average at least the straight line's score). CPU per step: training CPU per env "
+             "step of whole runs against the episodic `base` run's, on the 2-core AMD EPYC the "
+             "search ran on with other jobs beside it (a controlled measurement of `wsher`'s "
+             "cost, 1.14×, is in docs/agents.md); the pilots ran on an Intel Xeon, about 2.4× "
+             "faster per step (the same flags at γ = 0.75: 9.7 and 4.0 core-minutes for the "
+             "first 50k steps). Flags are given as a shell takes them, the search grid's own "
+             "training flags included.", "",
+             "![The search's curves](fig_arm_search.png)", ""]
+    base_runs = load(options.data / "search_arm_episodic", "goal_reached").get(
+        (BASELINE, MAIN_GAMMA["search_arm_episodic"]), {})
     for task, (measure, _, _) in TASKS.items():
         runs = load(options.data / task, measure)
+        runs.update(load_pilot(options.data / PILOTS[task], grid.GRIDS[task]["gammas"], measure))
         refs = floor_and_ceiling(options.data / task, measure)
         data[task] = (runs, refs)
-        lines += table(task, runs, refs, finished_runs(options.data / task)) + [""]
+        lines += table(task, runs, refs, finished_runs(options.data / task), base_runs) + [""]
     (options.out / "arm_search.md").write_text("\n".join(lines))
     figure(data, options.out / "fig_arm_search.png")
     print(f"arm search: {options.out / 'arm_search.md'}, {options.out / 'fig_arm_search.png'}")

@@ -73,7 +73,7 @@ ARM_CANDIDATES = {
     "wsher_elbow": ["--env-kwargs", '{"observation": "workspace", "elbow_limit": 1.7}',
                     "--her-relabels", "4", "--buffer-size", "1000000"],
     # continuing arm: a slower target (tau 0.001), against the critic's overestimation through
-    # the chain of goals (figures/arm_probe.md: V 5.0 where the return is -0.003 at gamma 0.98)
+    # the chain of goals (figures/arm_probe_continuing.md: V 56.8 where the return is -0.001)
     "wsher_slow": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--tau", "0.001"],
     # continuing arm: the critics' learning rate of common SAC code (3e-4), against the same
@@ -81,7 +81,8 @@ ARM_CANDIDATES = {
     "wsher_qlr": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                   "--q-lr", "0.0003"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged;
-    # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps (arm_probe.md)
+    # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps
+    # (arm_probe_continuing.md); today's default on the continuing arm
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }

@@ -55,6 +55,28 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     assert any(line.startswith("| grid planner (ceiling)") and "| 1.00 |" in line for line in lines)
 
 
+def test_a_run_whose_noise_crosses_the_floor_has_not_taken_off():
+    noisy = [(25_000, 5.0, 0.7), (50_000, 10.0, 0.3), (75_000, 15.0, 0.5), (100_000, 20.0, 0.3)]
+    assert arm_search.took_off(noisy, 0.6) is None
+    rising = [(25_000, 5.0, 0.7), (50_000, 10.0, 0.0), (75_000, 15.0, 0.2), (100_000, 20.0, 0.9),
+              (125_000, 25.0, 1.0)]
+    assert arm_search.took_off(rising, 0.6) == (100_000, 20.0)  # the first from which it stays above
+
+
+def test_flags_read_as_a_shell_takes_them_with_the_grids_training_flags(tmp_path):
+    flags = arm_search.candidate_flags("search_arm_continuing", "wsher")
+    assert flags.startswith("--env-kwargs '{\"observation\": \"workspace\"}'")
+    assert flags.endswith("--max-episode-steps 5000") and "--eval" not in flags
+    assert arm_search.candidate_flags("search_arm_continuing", "wsher_t200").count("--max-episode-steps") == 1
+    assert "--max-episode-steps" not in arm_search.candidate_flags("search_arm_episodic", "wsher")
+    # the planning pilot's fixed-gamma runs at the search's gammas join as candidate "default"
+    pilot = tmp_path / "pilot_planning_continuing"
+    fake_run(pilot / "PlanarArmContinuing-v0__fixed0.75__s1", [0, 1], 60)
+    fake_run(pilot / "PlanarArmContinuing-v0__adaptive__s1", [0, 1], 60)
+    runs = arm_search.load_pilot(pilot, ["0.75", "0.99"], "paths")
+    assert list(runs) == [("default", "0.75")] and len(runs[("default", "0.75")][1]) == 2
+
+
 def test_older_runs_get_the_defaults_they_were_made_with_back():
     oldest = {**vars(sac_adg.Args()), "env_kwargs": "{}"}
     del oldest["gradient_steps"], oldest["autotune_alpha"], oldest["her_relabels"]
