@@ -58,6 +58,18 @@ from toy import crossover_gamma, toy_figures
 
 HERE = Path(__file__).resolve().parent
 COMMITTED_DATA, COMMITTED_OUT = HERE / "data", HERE  # the defaults of --data and --out
+# The grids replaced by later ones, kept as their record: (folder under DATA and under OUT, the
+# title of its tables.md, what code they ran)
+EARLIER = [
+    ("earlier", "Tables 2-4 of the earlier grids",
+     "the grids of the code before the Tetris learner search (the tanh MLP learner) and before "
+     "SAC's δ of issue 11, at 3M placements and 60k steps."),
+    ("earlier/near_goals", "Tables 3-4 of the near-goal arm grids",
+     "the arm grids of the SAC learner before the arm-learner search (no hindsight copies, the "
+     "joints observation, whole 5,000-step continuing episodes), with goals at most 1.0 rad "
+     "away (`max_goal_distance=1.0`), 90k (episodic) and 150k (continuing) steps, evaluations "
+     "cut at 1,000 steps; issue 26 reran them with the planning learner and the paper's goals."),
+]
 
 
 def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
@@ -181,22 +193,23 @@ def main(argv=None):
     written = meeting_figure(results, out)
     if written:
         print(f"eval score against the meeting point: {shown([written], out)}")
-    earlier, earlier_tasks, earlier_figures = [], [], 0
-    for task in TASKS:
-        text, _, written = grid_outputs(task, data / "earlier" / task, out / "earlier",
-                                        args.episode_axis,
-                                        data / "tetris_adaptive" if task == "tetris" else None)
-        earlier.append(text)
-        earlier_tasks += [task] if written else []
-        earlier_figures += len(written)
-    if any(earlier):  # the grids of the code before issues 12-13, kept as their record
-        (out / "earlier" / "tables.md").write_text("\n".join(
-            ["# Tables 2-4 of the earlier grids", "", "Made by `python figures/make_figures.py` "
-             "from `figures/data/earlier/`: the grids of the code before the Tetris learner search "
-             "(the tanh MLP learner) and before SAC's δ of issue 11, at 3M placements and 60k "
-             "steps.", "", *earlier]))
-        print(f"earlier grids ({', '.join(earlier_tasks)}): {earlier_figures} figures and "
-              "tables.md under earlier/")
+    for folder, title, what in EARLIER:
+        earlier, earlier_tasks, earlier_figures = [], [], 0
+        for task in TASKS:
+            td_adaptive = None
+            if task == "tetris" and folder == "earlier":
+                td_adaptive = data / "tetris_adaptive"
+            text, _, written = grid_outputs(task, data / folder / task, out / folder,
+                                            args.episode_axis, td_adaptive)
+            earlier.append(text)
+            earlier_tasks += [task] if written else []
+            earlier_figures += len(written)
+        if any(earlier):
+            (out / folder / "tables.md").write_text("\n".join(
+                [f"# {title}", "", "Made by `python figures/make_figures.py` from "
+                 f"`figures/data/{folder}/`: {what}", "", *earlier]))
+            print(f"{folder} grids ({', '.join(earlier_tasks)}): {earlier_figures} figures and "
+                  f"tables.md under {folder}/")
     groups = adaptive_groups(data)
     flips, orders = coin_flip_groups(groups), move_order_groups(groups)
     if flips:  # one panel per task: its grid where it has one, else its earlier runs
