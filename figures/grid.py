@@ -94,13 +94,18 @@ GRIDS = {
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
                    # 3 evaluations (150 games) in a run's last 20%
                    args=["--eval-every", "500000"]),
-    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=90_000,
+    # the arm grids of issue 26: sac_adg.py's defaults (the arm-learner search's learner), the
+    # paper's goals anywhere, budgets from pilot_planning_*; the near-goal grids they replace are
+    # in figures/data/earlier/near_goals/
+    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=150_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
-                         # 50 start/goal pairs: 10 give success in steps of 0.1
-                         args=["--eval-episodes", "50"]),
+                         # 50 start/goal pairs, 3 evaluations (150 episodes) in a run's last 20%
+                         args=["--eval-every", "10000", "--eval-episodes", "50"]),
     "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=150_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"],
-                           args=["--eval-episodes", "20"]),  # twice the default's test episodes
+                           # whole 5,000-step evaluation episodes, as issue 25's goal counts paths
+                           args=["--eval-every", "10000", "--eval-episodes", "10",
+                                 "--eval-max-steps", "5000"]),
     # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the
     # adaptive row of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran
     # with the T-step target
