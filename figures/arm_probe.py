@@ -5,7 +5,9 @@ where its arm spends its time (issue 25, item 5: gamma = 0.99 on the continuing 
 
 Each run folder needs its checkpoint.pt (runs/, not the committed logs). The probe plays the run's
 policy as it trains (sampled actions) in fresh env episodes seeded apart from training and from
-the evaluations, for --steps steps, and reports per run:
+the evaluations, each as long as the env id's own time limit (5,000 steps on the continuing arm,
+whatever --max-episode-steps training ran with: V bootstraps at training's cut, so it estimates
+the return past it), for --steps steps, and reports per run:
 
 * V_psi1(s) on the visited states against the discounted return G_t = sum_k gamma^k r_{t+k}
   actually collected from them at the run's gamma1 (states within 5 / (1 - gamma1) steps of a
@@ -94,7 +96,9 @@ def discounted_returns(rewards, gamma):
 def probe(folder, steps):
     """The probe's numbers for one run folder, as a dict."""
     args, actor, vf, gamma1, trained = load_run(folder)
-    env = sac_adg.make_env(args)
+    # episodes of the env id's own length, not training's --max-episode-steps: V_psi1 bootstraps
+    # at training's cut, so what it estimates is the return past it
+    env = sac_adg.make_env(dataclasses.replace(args, max_episode_steps=None))
     arm = env.unwrapped
     fold = fold_angle(arm)
     torch.manual_seed(args.seed + PROBE_SEED)
