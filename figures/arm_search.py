@@ -268,7 +268,8 @@ def main(argv=None):
              "average at least the straight line's score). CPU per step: training CPU per env "
              "step of whole runs against the episodic `base` run's, on the 2-core AMD EPYC the "
              "search ran on with other jobs beside it (a controlled measurement of `wsher`'s "
-             "cost, 1.14×, is in docs/agents.md); the pilots ran on an Intel Xeon, about 2.4× "
+             "cost, 1.14×, is in docs/agents.md); the pilots and the episodic γ = 0.99 check ran "
+             "on an Intel Xeon, about 2.4× "
              "faster per step (the same flags at γ = 0.75: 9.7 and 4.0 core-minutes for the "
              "first 50k steps). Flags are given as a shell takes them, the search grid's own "
              "training flags included.", "",
