@@ -84,10 +84,11 @@ def load_pilot(folder, gammas, measure):
     if not Path(folder).is_dir():
         return runs
     for run in sorted(Path(folder).iterdir()):
-        name, _, seed = run.name.rpartition("__s")
-        gamma = name.split("__")[-1].removeprefix("fixed")
-        if gamma in gammas and (run / "evals.csv").exists():
-            runs.setdefault((DEFAULT, gamma), {})[int(seed)] = run_evals(run, measure)
+        if "__s" not in run.name or not (run / "evals.csv").exists():
+            continue
+        _, gamma, seed = run_key(run)  # <env>__fixed<gamma>__s<seed>: no candidate part
+        if gamma in gammas:
+            runs.setdefault((DEFAULT, gamma), {})[seed] = run_evals(run, measure)
     return runs
 
 
@@ -125,9 +126,9 @@ def took_off(evals, floor):
     if floor is None:
         return None
     scores = [score for _, _, score in evals]
+    suffix_means = [np.mean(scores[index:]) for index in range(len(scores))]
     for index, (step, minutes, score) in enumerate(evals):
-        stays = all(np.mean(scores[later:]) >= floor for later in range(index, len(scores)))
-        if score >= floor and stays:
+        if score >= floor and min(suffix_means[index:]) >= floor:
             return step, minutes
     return None
 
@@ -191,7 +192,7 @@ def table(task, runs, refs, finished=(), base_runs=None):
             off_text = "not yet"
             if off:
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
-            done = (candidate, gamma, seed) in finished or candidate == DEFAULT
+            done = (candidate, gamma, seed) in finished
             stopped = ""
             if not done:
                 stopped = ", stopped"
@@ -281,7 +282,10 @@ def main(argv=None):
         runs.update(load_pilot(options.data / PILOTS[task], grid.GRIDS[task]["gammas"], measure))
         refs = floor_and_ceiling(options.data / task, measure)
         data[task] = (runs, refs)
-        lines += table(task, runs, refs, finished_runs(options.data / task), base_runs) + [""]
+        finished = finished_runs(options.data / task)
+        finished |= {(DEFAULT, gamma, seed)
+                     for _, gamma, seed in finished_runs(options.data / PILOTS[task])}
+        lines += table(task, runs, refs, finished, base_runs) + [""]
     (options.out / "arm_search.md").write_text("\n".join(lines))
     figure(data, options.out / "fig_arm_search.png")
     print(f"arm search: {options.out / 'arm_search.md'}, {options.out / 'fig_arm_search.png'}")

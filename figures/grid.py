@@ -134,13 +134,12 @@ GRIDS = {
     "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                     gammas=["adaptive", "0.7", "0.98"],
                                     args=["--eval-every", "10000", "--eval-episodes", "50"]),
-    # the same on the continuing arm, with the search's best continuing candidate (wsher_t200:
-    # training episodes cut at 200 steps, bootstrapped) and its 5,000-step evaluations
+    # the same on the continuing arm (sac_adg.py's defaults there include the search's best
+    # continuing candidate, wsher_t200's 200-step training cut), its 5,000-step evaluations
     "pilot_planning_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                       total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
                                       args=["--eval-every", "25000", "--eval-episodes", "10",
-                                            "--eval-max-steps", "5000",
-                                            "--max-episode-steps", "200"]),
+                                            "--eval-max-steps", "5000"]),
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
