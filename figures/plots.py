@@ -482,8 +482,9 @@ def meeting_figure(results, out):
         ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="final γ1 "
                "(adaptive: where it met γ2); γ (fixed)", ylabel=EVAL_LABELS[task])
         ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    fig.suptitle("Does where γ1 meets decide how adaptive does? Eval score against the meeting "
-                 "γ1", fontsize=10)
+    # two lines, so the title fits over a single panel too
+    fig.suptitle("Does where γ1 meets decide how adaptive does?\nEval score against the meeting γ1",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
