@@ -1,11 +1,27 @@
 """The paper's claims, each checked on the grids' eval scores: tables.md's section "The paper's
 claims, checked on the eval scores"."""
 
+import math
+
 import numpy as np
 
-from stats import COIN_MEETING, PAIRING_RULE, compare, used_intervals  # this folder, as below
+from stats import COIN_MEETING, PAIRING_RULE, compare, seeds_to_resolve, used_intervals  # this folder, as below
 from tables import fmt_interval, other_reading, reading
 from tasks import label
+
+
+def seeds_needed(pairs):
+    """'; seeds per setting to resolve it: N from γ = 0.7, M from γ = 0.9' for pairs [(name,
+    comparison, a, b, margin)], the seeds_to_resolve of each (margin None: the measured
+    difference)."""
+    parts = []
+    for name, comparison, a, b, margin in pairs:
+        n = seeds_to_resolve(comparison, a, b, margin)
+        count = "more than 1,000" if n == math.inf else f"{n}"
+        parts.append(f"{count} from {name}")
+    if not parts:
+        return ""
+    return "; seeds per setting to resolve it: " + ", ".join(parts)
 
 
 def claims_table(results):
@@ -27,7 +43,11 @@ def claims_table(results):
              f"a fair coin's mean meeting point, {COIN_MEETING:.3f}, would get: the yardstick of "
              "the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), no "
              "fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved "
-             "below every other setting, the increasing schedule included.", "",
+             "below every other setting, the increasing schedule included. Where a verdict stays "
+             "open, it gives the seeds it would need: the fewest seeds per setting at which the t "
+             "interval of the reading used would exclude 0 (for *near the best*: lie within the "
+             "±10% band), were the seeds' difference and spread to stay as measured (a projection "
+             "from few seeds, not a promise).", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
     skipped = []
@@ -59,7 +79,9 @@ def claims_table(results):
                        else "fails: adaptive is more than 10% below the best" if hi < -band
                        else "fails the other way: adaptive is more than 10% above the best"
                        if lo > band
-                       else "not resolved: a CI reaches past ±10% of the best's score")
+                       else "not resolved: a CI reaches past ±10% of the best's score"
+                       + seeds_needed([(label(best), against[best], by_seed["adaptive"],
+                                        by_seed[best], band - abs(against[best]["diff"]))]))
             lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | "
                          f"{verdict} |")
         else:
@@ -68,7 +90,9 @@ def claims_table(results):
             verdict = ("holds: above every fixed γ" if len(beaten) == len(ranked) else
                        f"fails: below {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: above {len(beaten)} of {len(ranked)} fixed γ, not resolved "
-                       f"from {', '.join(label(k) for k in ranked if k not in beaten)}")
+                       f"from {', '.join(label(k) for k in ranked if k not in beaten)}"
+                       + seeds_needed([(label(k), against[k], by_seed["adaptive"], by_seed[k], None)
+                                       for k in ranked if k not in beaten]))
             verdict += other_reading(against[best], f"adaptive above {label(best)}",
                                      f"adaptive below {label(best)}")
             lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | "
@@ -107,7 +131,9 @@ def claims_table(results):
             above = [k for k in ranked if over_highest[k]["sign"] > 0]
             verdict = (f"fails: below {', '.join(label(k) for k in above)}" if above else
                        f"holds: {label(highest)} has the best mean" if highest == best else
-                       f"not resolved: {label(best)} has the higher mean")
+                       f"not resolved: {label(best)} has the higher mean"
+                       + seeds_needed([(label(best), over_highest[best], by_seed[best],
+                                        by_seed[highest], None)]))
             verdict += other_reading(over_highest[best], f"{label(best)} above {label(highest)}",
                                      f"{label(best)} below {label(highest)}")
             lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} "
@@ -124,7 +150,9 @@ def claims_table(results):
             verdict = ("holds: below every other setting" if len(above) == len(others) else
                        f"fails: above {', '.join(label(k) for k in below)}" if below else
                        f"not resolved: below {len(above)} of {len(others)} other settings, not "
-                       f"resolved from {', '.join(label(k) for k in others if k not in above)}")
+                       f"resolved from {', '.join(label(k) for k in others if k not in above)}"
+                       + seeds_needed([(label(k), over_099[k], by_seed[k], by_seed["fixed0.99"],
+                                        None) for k in others if k not in above]))
             verdict += other_reading(over_099[worst], f"γ = 0.99 below {label(worst)}",
                                      f"γ = 0.99 above {label(worst)}")
             lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 "

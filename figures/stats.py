@@ -242,6 +242,66 @@ def compare(a, b):
     return result
 
 
+SEEDS_LIMIT = 1000  # seeds_to_resolve's answer above this: "more than 1,000"
+
+
+def seeds_to_resolve(comparison, a, b, margin=None):
+    """The fewest seeds per setting at which the t interval of the reading a comparison uses
+    (stats.compare: the paired t of the per-seed differences, or Welch's) would have a half-width
+    below `margin`, if the seeds' spread stayed as measured: by default the measured difference,
+    so the interval would just exclude 0. a, b: the two settings' {seed: score}. inf where the
+    margin is not positive or it would take more than SEEDS_LIMIT. The bootstrap CI is not
+    projected; at these seed counts it is about as wide as the t interval or narrower."""
+    if comparison["uses"] == "paired":
+        difference = comparison["paired_diff"]
+        shared = comparison["shared"]
+        spread = np.std([a[seed] - b[seed] for seed in shared], ddof=1)
+    else:
+        difference = comparison["diff"]
+        variance_a = np.var(list(a.values()), ddof=1)
+        variance_b = np.var(list(b.values()), ddof=1)
+    if margin is None:
+        margin = abs(difference)
+    if not margin > 0:
+        return math.inf
+
+    def half_width(n):
+        """The t interval's half-width with n seeds (on each side, unpaired)."""
+        if comparison["uses"] == "paired":
+            return t_quantile(0.975, n - 1) * spread / math.sqrt(n)
+        standard_error = math.sqrt((variance_a + variance_b) / n)
+        if standard_error == 0:
+            return 0.0
+        # Welch-Satterthwaite degrees of freedom with n seeds on each side
+        degrees = (variance_a + variance_b) ** 2 * (n - 1) / (variance_a ** 2 + variance_b ** 2)
+        return t_quantile(0.975, degrees) * standard_error
+
+    if half_width(SEEDS_LIMIT) >= margin:
+        return math.inf
+    # the half-width falls as n grows: bisect for the first n below the margin
+    low, high = 1, SEEDS_LIMIT  # half_width(low) is not below it (n = 1 has no interval)
+    while high - low > 1:
+        middle = (low + high) // 2
+        if half_width(middle) < margin:
+            high = middle
+        else:
+            low = middle
+    return high
+    for n in range(2, SEEDS_LIMIT + 1):
+        if comparison["uses"] == "paired":
+            half = t_quantile(0.975, n - 1) * spread / math.sqrt(n)
+        else:
+            standard_error = math.sqrt((variance_a + variance_b) / n)
+            if standard_error == 0:
+                return n
+            # Welch-Satterthwaite degrees of freedom with n seeds on each side
+            degrees = (variance_a + variance_b) ** 2 * (n - 1) / (variance_a ** 2 + variance_b ** 2)
+            half = t_quantile(0.975, degrees) * standard_error
+        if half < margin:
+            return n
+    return math.inf
+
+
 def used_intervals(comparison):
     """The two CIs (t or Welch, and bootstrap) of the reading a comparison's verdict uses."""
     if comparison["uses"] == "paired":

@@ -544,7 +544,9 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
             in claims.claims_table({"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})}))
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
     rows = verdicts("arm_continuing", wide)
-    assert rows["| γ = 0.99 is worst"] == "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75 |"
+    assert rows["| γ = 0.99 is worst"].startswith(
+        "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75; seeds per "
+        "setting to resolve it: ")
     swapped = {"adaptive": scores(10, 2), "fixed0.75": scores(1, 0.1), "fixed0.99": scores(5, 0.1)}
     rows = verdicts("arm_continuing", swapped)
     assert rows["| γ = 0.99 is worst"] == "fails: above γ = 0.75 |"
@@ -781,6 +783,59 @@ def test_pairs_are_matched_by_seed_not_by_position():
     c = stats.compare(a, b)
     assert c["uses"] == "paired" and c["sign"] == 1
     assert c["paired_diff"] == pytest.approx(1.0 + np.mean(list(JITTER.values())))
+
+
+
+def standardized(values, mean, sd):
+    """`values` moved and scaled to exactly this sample mean and sample sd (ddof 1)."""
+    values = np.asarray(values, float)
+    return mean + sd * (values - values.mean()) / values.std(ddof=1)
+
+
+def test_seeds_to_resolve_is_where_the_interval_would_first_exclude_0():
+    # unpaired, sd 1 on each side, a difference of 0.5: by the normal approximation about
+    # 2 (1.96 / 0.5)^2 = 31 seeds each; the answer is exact where seeds of the same spread and
+    # difference give a Welch interval that excludes 0 at n and not at n - 1
+    base = [0.3, -1.2, 0.8, 1.5, -0.4, 0.1, -0.9]
+    a = dict(enumerate(standardized(base, 10.5, 1.0), 1))
+    b = dict(enumerate(standardized(base[::-1], 10.0, 1.0), 1))
+    c = stats.compare(a, b)
+    assert c["uses"] == "unpaired" and c["sign"] == 0
+    n = stats.seeds_to_resolve(c, a, b)
+    assert 28 <= n <= 36
+    pattern = np.tile([-1.0, 1.0], 400)  # any n seeds with sd 1 (for n even)
+    def welch_at(count):
+        ones = standardized(pattern[:count], 0.0, 1.0)
+        return stats.welch_interval(ones + 10.5, ones[::-1] + 10.0)
+    # the Welch interval of n seeds of that spread just excludes 0 (checked on the even n nearby)
+    even = n + n % 2
+    assert welch_at(even)[0] > 0 and welch_at(even - 2)[0] < 0 or even - 2 < n - 1
+    # paired: differences with sd 2 and mean 1 need t_{n-1} 2 / sqrt(n) < 1, n = 18 by hand
+    # (t_16 = 2.120: 2.120 * 2 / sqrt 17 = 1.028; t_17 = 2.110: 2.110 * 2 / sqrt 18 = 0.995)
+    differences = standardized([1.0, -2.0, 0.5, 3.0, -1.0, 2.5], 1.0, 2.0)
+    a = {seed: SEED_EFFECT[seed] + d for seed, d in zip(SEED_EFFECT, differences)}
+    b = dict(SEED_EFFECT)
+    c = stats.compare(a, b)
+    assert c["uses"] == "paired" and c["sign"] == 0
+    assert stats.seeds_to_resolve(c, a, b) == 18
+    # a margin narrower than the difference (the +-10% band's rule) takes more; none never does
+    assert stats.seeds_to_resolve(c, a, b, margin=0.5) > 18
+    assert stats.seeds_to_resolve(c, a, b, margin=0.0) == math.inf
+    same = dict(enumerate(standardized(base, 10.0, 1.0), 1))
+    assert stats.seeds_to_resolve(stats.compare(same, dict(same)), same, dict(same)) == math.inf
+
+
+def test_an_open_verdict_says_the_seeds_it_would_need():
+    finals = {"adaptive": {seed: 0.8 for seed in range(1, 6)}}
+    adaptive = {1: 10.0, 2: 14.0, 3: 9.0, 4: 13.0, 5: 11.0}
+    fixed = {1: 9.0, 2: 12.0, 3: 11.0, 4: 10.0, 5: 8.0}  # r near 0: unpaired, 15 seeds by hand
+    low = {seed: 1.0 + 0.1 * seed for seed in range(1, 6)}
+    table = claims.claims_table({"tetris": ({"adaptive": adaptive, "fixed0.7": fixed,
+                                             "fixed0.99": low}, finals)})
+    row = next(r for r in table.splitlines() if r.startswith("| adaptive beats every fixed γ"))
+    assert row.endswith("not resolved: above 1 of 2 fixed γ, not resolved from γ = 0.7; seeds per "
+                        "setting to resolve it: 15 from γ = 0.7 |")
+    assert "seeds it would need" in table
 
 
 def test_correlation_interval_is_fishers_z():
