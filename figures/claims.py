@@ -5,7 +5,8 @@ import math
 
 import numpy as np
 
-from stats import COIN_MEETING, PAIRING_RULE, compare, seeds_to_resolve, used_intervals  # this folder, as below
+# this folder, as below
+from stats import COIN_MEETING, PAIRING_RULE, compare, seeds_to_resolve, used_intervals
 from tables import fmt_interval, other_reading, reading
 from tasks import label
 

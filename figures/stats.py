@@ -287,19 +287,6 @@ def seeds_to_resolve(comparison, a, b, margin=None):
         else:
             low = middle
     return high
-    for n in range(2, SEEDS_LIMIT + 1):
-        if comparison["uses"] == "paired":
-            half = t_quantile(0.975, n - 1) * spread / math.sqrt(n)
-        else:
-            standard_error = math.sqrt((variance_a + variance_b) / n)
-            if standard_error == 0:
-                return n
-            # Welch-Satterthwaite degrees of freedom with n seeds on each side
-            degrees = (variance_a + variance_b) ** 2 * (n - 1) / (variance_a ** 2 + variance_b ** 2)
-            half = t_quantile(0.975, degrees) * standard_error
-        if half < margin:
-            return n
-    return math.inf
 
 
 def used_intervals(comparison):

@@ -544,9 +544,9 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
             in claims.claims_table({"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})}))
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
     rows = verdicts("arm_continuing", wide)
-    assert rows["| γ = 0.99 is worst"].startswith(
-        "not resolved: below 1 of 2 other settings, not resolved from γ = 0.75; seeds per "
-        "setting to resolve it: ")
+    assert rows["| γ = 0.99 is worst"] == ("not resolved: below 1 of 2 other settings, not resolved "
+                                          "from γ = 0.75; seeds per setting to resolve it: 23 "
+                                          "from γ = 0.75 |")
     swapped = {"adaptive": scores(10, 2), "fixed0.75": scores(1, 0.1), "fixed0.99": scores(5, 0.1)}
     rows = verdicts("arm_continuing", swapped)
     assert rows["| γ = 0.99 is worst"] == "fails: above γ = 0.75 |"
@@ -785,7 +785,6 @@ def test_pairs_are_matched_by_seed_not_by_position():
     assert c["paired_diff"] == pytest.approx(1.0 + np.mean(list(JITTER.values())))
 
 
-
 def standardized(values, mean, sd):
     """`values` moved and scaled to exactly this sample mean and sample sd (ddof 1)."""
     values = np.asarray(values, float)
@@ -803,13 +802,11 @@ def test_seeds_to_resolve_is_where_the_interval_would_first_exclude_0():
     assert c["uses"] == "unpaired" and c["sign"] == 0
     n = stats.seeds_to_resolve(c, a, b)
     assert 28 <= n <= 36
-    pattern = np.tile([-1.0, 1.0], 400)  # any n seeds with sd 1 (for n even)
     def welch_at(count):
-        ones = standardized(pattern[:count], 0.0, 1.0)
-        return stats.welch_interval(ones + 10.5, ones[::-1] + 10.0)
-    # the Welch interval of n seeds of that spread just excludes 0 (checked on the even n nearby)
-    even = n + n % 2
-    assert welch_at(even)[0] > 0 and welch_at(even - 2)[0] < 0 or even - 2 < n - 1
+        """Welch's interval of `count` seeds a side with sd 1 each and means 10.5 and 10.0."""
+        ones = standardized(np.arange(count), 0.0, 1.0)
+        return stats.welch_interval(ones + 10.5, ones + 10.0)
+    assert welch_at(n)[0] > 0 >= welch_at(n - 1)[0]
     # paired: differences with sd 2 and mean 1 need t_{n-1} 2 / sqrt(n) < 1, n = 18 by hand
     # (t_16 = 2.120: 2.120 * 2 / sqrt 17 = 1.028; t_17 = 2.110: 2.110 * 2 / sqrt 18 = 0.995)
     differences = standardized([1.0, -2.0, 0.5, 3.0, -1.0, 2.5], 1.0, 2.0)
