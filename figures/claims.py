@@ -47,7 +47,7 @@ def claims_table(results):
              "below every other setting, the increasing schedule included. Where a verdict stays "
              "open, it gives the seeds it would need: the fewest seeds per setting at which the t "
              "interval of the reading used would exclude 0 (for *near the best*: lie within the "
-             "±10% band), were the seeds' difference and spread to stay as measured (a projection "
+             "±10% band, or wholly outside it where the difference is outside), were the seeds' difference and spread to stay as measured (a projection "
              "from few seeds, not a promise).", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
@@ -75,6 +75,9 @@ def claims_table(results):
             # both intervals of the reading used must lie in the band
             first, second = used_intervals(against[best])
             lo, hi = min(first[0], second[0]), max(first[1], second[1])
+            # the measured difference's distance to the band's nearer edge: the half-width at which
+            # the interval would lie inside the band (holds) or wholly outside it (fails)
+            to_edge = abs(band - abs(against[best]["diff"]))
             verdict = ("holds: both CIs lie within ±10% of the best's score"
                        if -band <= lo and hi <= band
                        else "fails: adaptive is more than 10% below the best" if hi < -band
@@ -82,7 +85,7 @@ def claims_table(results):
                        if lo > band
                        else "not resolved: a CI reaches past ±10% of the best's score"
                        + seeds_needed([(label(best), against[best], by_seed["adaptive"],
-                                        by_seed[best], band - abs(against[best]["diff"]))]))
+                                        by_seed[best], to_edge)]))
             lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | "
                          f"{verdict} |")
         else:

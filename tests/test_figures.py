@@ -552,6 +552,28 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows["| γ = 0.99 is worst"] == "fails: above γ = 0.75 |"
 
 
+def test_near_the_best_counts_the_seeds_to_resolve_it_either_way():
+    """An open 'near the best' verdict projects the seeds to the band's nearer edge: inside the
+    band where adaptive is near, wholly below it where it is far below."""
+    best = {1: 0.92, 2: 0.88, 3: 0.91, 4: 0.90, 5: 0.89}
+    far = {1: 0.5, 2: 0.9, 3: 0.6, 4: 0.55, 5: 0.7}  # 0.25 below, the band is +-0.09
+    finals = {"adaptive": {seed: 0.9 for seed in best}}
+    table = claims.claims_table({"arm_episodic": ({"adaptive": far, "fixed0.98": best,
+                                                   "fixed0.5": {s: 0.3 for s in best}}, finals)})
+    row = next(r for r in table.splitlines() if r.startswith("| adaptive is near the best"))
+    comparison = stats.compare(far, best)
+    assert comparison["uses"] == "unpaired"
+    band = 0.1 * np.mean(list(best.values()))
+    lo, hi = comparison["welch"]
+    assert lo < -band < hi  # open: the Welch interval reaches into the band
+    n = stats.seeds_to_resolve(comparison, far, best, abs(band - abs(comparison["diff"])))
+    assert 5 < n < 50  # a few more seeds would put it wholly below the band
+    assert row.endswith(f"| not resolved: a CI reaches past ±10% of the best's score; seeds per "
+                        f"setting to resolve it: {n} from γ = 0.98 |")
+    # the margin to the band's far side is negative: the old projection said 'more than 1,000'
+    assert stats.seeds_to_resolve(comparison, far, best, band - abs(comparison["diff"])) == math.inf
+
+
 def test_non_training_share_from_the_grids_process_times(tmp_path):
     write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
     assert logs.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
