@@ -98,6 +98,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     first = next((r for r in sorted(folder.iterdir()) if (r / "evals.csv").exists()), None)
     run_args = json.loads((first / "args.json").read_text()) if first else {}
     episodes, cap = run_args.get("eval_episodes"), run_args.get("eval_max_steps")
+    training_cut = run_args.get("max_episode_steps")  # None: the env's own time limit
     references = read_references(folder, task)  # the arm's floor and ceiling (references.py)
     if evals:
         running = {setting: set(by_seed) - set(finished.get(setting, {}))
@@ -114,7 +115,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
     left_out = sum(map(len, evals.values())) - sum(map(len, finished.values()))
     text = training_table(task, drawn, finals, counts, critics)
     if finished:
-        text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap, references)
+        text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap, references,
+                                 training_cut=training_cut)
         if took_off is not None:
             text += "\n" + take_off_table(finished, took_off)
     # the claims compare finished runs only

@@ -125,17 +125,22 @@ def training_table(task, runs, finals, counts, critics):
     return "\n".join(lines) + "\n"
 
 
-def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, references=None):
+def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, references=None,
+               training_cut=None):
     """The task's eval scores per setting (finished runs): mean [95% t CI over seeds], the CI
     half-width as a share of the mean (and the seeds that would bring it to 20% where it is more),
     each seed; the reference controllers on the same episodes (references: {label: {seed:
-    score}}); then adaptive minus the best fixed gamma with its Welch and bootstrap CIs."""
+    score}}); then adaptive minus the best fixed gamma with its Welch and bootstrap CIs.
+    training_cut: the runs' --max-episode-steps (None: the env's own time limit)."""
+    if training_cut:
+        training = f"training episodes cut at {training_cut:,} steps, bootstrapped at the cut"
+    else:
+        training = "training episodes run to the env's time limit"
     what = {"tetris": "greedy lines per game (the most probable placement",
             "arm_episodic": "success ratio of the deterministic policy (the tanh of the mean "
                             "action",
             "arm_continuing": "paths per episode of the deterministic policy (episodes cut at "
-                              + (f"{cap:,} steps; training episodes run to the env's time limit"
-                                 if cap else "a cap")}[task]
+                              + (f"{cap:,} steps; {training}" if cap else "a cap")}[task]
     what += f"; {episodes} episodes per evaluation)" if episodes else ")"
     lines = [f"Evaluation: {what}, averaged over the evaluations in each finished run's last "
              f"{EVAL_LAST:.0%} of env steps. Mean [95% Student t CI over seeds]; ± is the CI's "

@@ -633,6 +633,15 @@ def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_pat
             f"| 0.5, 1 |") in table
 
 
+def test_the_continuing_eval_caption_names_the_runs_training_cut():
+    steps = np.arange(1, 11) * 100.0
+    evals = {"fixed0.75": {s: (steps, np.full(10, 2.0)) for s in (1, 2)}}
+    cut = tables.eval_table("arm_continuing", evals, episodes=10, cap=5000, training_cut=200)
+    assert "episodes cut at 5,000 steps; training episodes cut at 200 steps, bootstrapped" in cut
+    whole = tables.eval_table("arm_continuing", evals, episodes=10, cap=5000)
+    assert "training episodes run to the env's time limit" in whole
+
+
 def kept_figures(monkeypatch):
     """The figures plots.py draws, kept open instead of closed after saving, in order."""
     import plots
