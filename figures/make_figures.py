@@ -40,12 +40,14 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
 from claims import claims_table
-from logs import (COIN_FLIP_GROUPS, adaptive_groups, drawn_runs, final_gamma1, load_evals,
-                  load_task, non_training_share, read_references)
+from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, final_gamma1,
+                  load_evals, load_task, non_training_share, read_references)
 from plots import (coin_flip_figure, curve_figure, eval_figure, gamma_figure, meeting_figure,
                    move_order_figure)
 from stats import (TOOK_OFF, best_mean, coin_flip_groups, eval_scores, eval_scores_by_seed,
@@ -118,7 +120,9 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
         text += "\n" + eval_table(task, finished, shares, left_out, episodes, cap, references,
                                  training_cut=training_cut)
         if took_off is not None:
-            text += "\n" + take_off_table(finished, took_off)
+            straight_line = references.get(REFERENCES["straight_line"]) if references else None
+            floor = np.mean(list(straight_line.values())) if straight_line else None
+            text += "\n" + take_off_table(finished, took_off, floor)
     # the claims compare finished runs only
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}

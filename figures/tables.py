@@ -201,15 +201,20 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, refe
     return "\n".join(lines) + "\n"
 
 
-def take_off_table(evals, threshold):
+def take_off_table(evals, threshold, floor=None):
     """Per finished run: when it took off (its first evaluation at `threshold`, TOOK_OFF of the best
     setting's mean eval score; one evaluation's noise crosses the 5% of "started"), its eval score
-    and that score's rise over its last 20% of steps."""
+    and that score's rise over its last 20% of steps. floor: the straight-line controller's mean
+    score on the same episodes, named in the caption where the threshold lies below it."""
     seeds = sorted({seed for by_seed in evals.values() for seed in by_seed})
-    lines = ["When each run took off: the env step of its first evaluation scoring at least "
-             f"{TOOK_OFF:.0%} of the best setting's mean ({threshold:.3g}; – if none did), then "
-             "its eval score and, in brackets, that score's rise over the run's last 20% of steps, "
-             "(S(B) − S(0.8 B)) / S(B).", "",
+    caption = ("When each run took off: the env step of its first evaluation scoring at least "
+               f"{TOOK_OFF:.0%} of the best setting's mean ({threshold:.3g}; – if none did), then "
+               "its eval score and, in brackets, that score's rise over the run's last 20% of "
+               "steps, (S(B) − S(0.8 B)) / S(B).")
+    if floor is not None and threshold < floor:
+        caption += (f" The straight line, blind to obstacles, scores {floor:.3g} on the same "
+                    "episodes, above that threshold: a run that takes off here need not plan.")
+    lines = [caption, "",
              "| setting | " + " | ".join(f"seed {seed}" for seed in seeds) + " |",
              "|---|" + "---|" * len(seeds)]
     for setting in sorted(evals, key=setting_order):

@@ -633,6 +633,15 @@ def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_pat
             f"| 0.5, 1 |") in table
 
 
+def test_the_take_off_caption_names_a_floor_above_its_threshold():
+    steps = np.arange(1, 11) * 100.0
+    evals = {"fixed0.75": {1: (steps, np.full(10, 1.0))}}
+    low = tables.take_off_table(evals, 0.25, floor=0.6)
+    assert "scores 0.6 on the same episodes, above that threshold" in low
+    assert "need not plan" not in tables.take_off_table(evals, 4.0, floor=0.6)
+    assert "need not plan" not in tables.take_off_table(evals, 0.25)
+
+
 def test_the_continuing_eval_caption_names_the_runs_training_cut():
     steps = np.arange(1, 11) * 100.0
     evals = {"fixed0.75": {s: (steps, np.full(10, 2.0)) for s in (1, 2)}}
