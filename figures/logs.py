@@ -155,6 +155,34 @@ def read_references(folder, task):
     return found
 
 
+def episode_ends(folder, last_share):
+    """How the evaluation episodes end: {setting: [episodes, collided, ran to the step cap, env
+    steps, paths]} summed over every finished run's evaluation episodes in its last `last_share`
+    of env steps (the eval score's window), then the same over each reference controller's
+    episodes (figures/references.py), keyed by its label."""
+    ends = {}
+    for run in sorted(p for p in folder.iterdir() if p.is_dir()):
+        if not ((run / "final.json").exists() and (run / "evals.csv").exists()):
+            continue
+        log = read_csv(run / "evals.csv")
+        if not log:
+            continue
+        inside = log["global_step"] > (1 - last_share) * log["global_step"][-1]
+        setting = run_setting(json.loads((run / "args.json").read_text()))[0]
+        total = ends.setdefault(setting, [0, 0, 0, 0, 0])
+        for i, column in enumerate(("collision", "capped", "length", "paths"), 1):
+            total[i] += int(log[column][inside].sum())
+        total[0] += int(inside.sum())
+    for controller, name in REFERENCES.items():
+        for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
+            log = read_csv(path)
+            total = ends.setdefault(name, [0, 0, 0, 0, 0])
+            total[0] += len(log["episode"])
+            for i, column in enumerate(("collision", "capped", "length", "paths"), 1):
+                total[i] += int(log[column].sum())
+    return ends
+
+
 def timed_processes(run):
     """The run's process_cpu.csv columns (grid.py: a row per process), or None unless grid.py timed
     every process of the run (its first row starts at step 0)."""

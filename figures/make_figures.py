@@ -46,15 +46,15 @@ import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
 from claims import claims_table
-from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, final_gamma1,
-                  load_evals, load_task, non_training_share, read_references)
+from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, episode_ends,
+                  final_gamma1, load_evals, load_task, non_training_share, read_references)
 from plots import (coin_flip_figure, curve_figure, eval_figure, gamma_figure, meeting_figure,
                    move_order_figure)
-from stats import (TOOK_OFF, best_mean, coin_flip_groups, eval_scores, eval_scores_by_seed,
-                   move_order_groups)
+from stats import (EVAL_LAST, TOOK_OFF, best_mean, coin_flip_groups, eval_scores,
+                   eval_scores_by_seed, move_order_groups)
 from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, documents,
-                    eval_table, meeting_table, move_order_table, sync_readme, take_off_table,
-                    training_table)
+                    episode_ends_table, eval_table, meeting_table, move_order_table, sync_readme,
+                    take_off_table, training_table)
 from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
@@ -123,6 +123,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
             straight_line = references.get(REFERENCES["straight_line"]) if references else None
             floor = np.mean(list(straight_line.values())) if straight_line else None
             text += "\n" + take_off_table(finished, took_off, floor)
+            text += "\n" + episode_ends_table(episode_ends(folder, EVAL_LAST), cap)
     # the claims compare finished runs only
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}

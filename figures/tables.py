@@ -10,7 +10,8 @@ import re
 
 import numpy as np
 
-from logs import adaptive_runs, read_csv, timed_processes  # this folder, as the imports below
+from logs import (REFERENCES, adaptive_runs, read_csv,  # this folder, as the imports below
+                  timed_processes)
 from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, compare,
                    eval_score, eval_score_before, eval_scores, eval_scores_by_seed,
                    interval_sign, last_rise, seeds_for_precision, slope_interval, t_interval,
@@ -198,6 +199,27 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, refe
         lines += ["", f"Adaptive − the fixed γ with the best mean ({label(best)}): "
                   f"{reading(comparison)}: **{verdict}** (resolved only where both 95% CIs of "
                   "the reading used exclude 0; the rule that picks it: the claims table)."]
+    return "\n".join(lines) + "\n"
+
+
+def episode_ends_table(ends, cap):
+    """How the evaluation episodes end, per setting and reference controller (logs.episode_ends):
+    the share that ended in a collision, the share that ran to the step cap, and the paths per
+    1,000 steps played."""
+    lines = [f"How the evaluation episodes end: every finished run's episodes in the eval score's "
+             f"window (the last {EVAL_LAST:.0%} of its env steps), all seeds together, and the "
+             "reference controllers' episodes. An episode ends at a collision or at the "
+             f"{cap:,}-step cap; paths per 1,000 steps counts the goals reached over the steps "
+             "played.", "",
+             "| setting | episodes | ended in a collision | ran to the cap | paths per 1,000 steps |",
+             "|---|---|---|---|---|"]
+    learners = sorted((k for k in ends if k not in REFERENCES.values()), key=setting_order)
+    references = [k for k in REFERENCES.values() if k in ends]
+    for name in learners + references:
+        episodes, collided, capped, steps, paths = ends[name]
+        shown = label(name) if name in learners else name
+        lines.append(f"| {shown} | {episodes} | {collided / episodes:.0%} | {capped / episodes:.0%} "
+                     f"| {1000 * paths / steps:.3g} |")
     return "\n".join(lines) + "\n"
 
 

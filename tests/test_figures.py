@@ -633,6 +633,35 @@ def test_reference_controllers_stand_in_the_eval_table_on_the_runs_seeds(tmp_pat
             f"| 0.5, 1 |") in table
 
 
+def test_episode_ends_counts_the_eval_window_and_the_references(tmp_path):
+    columns = ["global_step", "episode", "episode_return", "goal_reached", "collision", "paths",
+               "length", "capped", "train_cpu_s"]
+    def run(name, gamma, seed, rows, finished=True):
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "args.json").write_text(json.dumps({"gamma": gamma, "seed": seed}))
+        write_csv(folder / "evals.csv", columns, rows)
+        if finished:
+            (folder / "final.json").write_text("{}")
+    early = {"global_step": 100, "collision": 1, "paths": 9, "length": 10, "capped": False}
+    crashed = {"global_step": 500, "collision": 1, "paths": 2, "length": 40, "capped": False}
+    parked = {"global_step": 500, "collision": 0, "paths": 1, "length": 1000, "capped": True}
+    run("a", "0.9", 1, [early, crashed, parked])  # the step-100 episode is outside the last 20%
+    run("b", "0.9", 2, [dict(crashed, global_step=1000)])
+    run("c", "0.9", 3, [parked], finished=False)  # unfinished: left out
+    (tmp_path / "references").mkdir()
+    (tmp_path / "references" / "straight_line__s1.csv").write_text(
+        "episode,episode_return,goal_reached,collision,paths,length,capped\n"
+        "0,3,1,1,3,20,False\n1,1,1,1,1,30,False\n")
+    ends = logs.episode_ends(tmp_path, 0.2)
+    assert ends == {"fixed0.9": [3, 2, 1, 1080, 5],
+                    "straight line (floor, no learning)": [2, 2, 0, 50, 4]}
+    table = tables.episode_ends_table(ends, 1000)
+    assert "| γ = 0.9 | 3 | 67% | 33% | 4.63 |" in table  # 5 paths in 1,080 steps
+    assert "| straight line (floor, no learning) | 2 | 100% | 0% | 80 |" in table
+    assert "1,000-step cap" in table
+
+
 def test_the_take_off_caption_names_a_floor_above_its_threshold():
     steps = np.arange(1, 11) * 100.0
     evals = {"fixed0.75": {1: (steps, np.full(10, 1.0))}}
