@@ -165,8 +165,8 @@ def episode_ends(folder, last_share):
         if not ((run / "final.json").exists() and (run / "evals.csv").exists()):
             continue
         log = read_csv(run / "evals.csv")
-        if not log:
-            continue
+        if not all(column in log for column in ("collision", "capped", "length", "paths")):
+            continue  # no per-episode columns to count
         inside = log["global_step"] > (1 - last_share) * log["global_step"][-1]
         setting = run_setting(json.loads((run / "args.json").read_text()))[0]
         total = ends.setdefault(setting, [0, 0, 0, 0, 0])
@@ -176,6 +176,8 @@ def episode_ends(folder, last_share):
     for controller, name in REFERENCES.items():
         for path in sorted(Path(folder, "references").glob(f"{controller}__s*.csv")):
             log = read_csv(path)
+            if not log:
+                continue
             total = ends.setdefault(name, [0, 0, 0, 0, 0])
             total[0] += len(log["episode"])
             for i, column in enumerate(("collision", "capped", "length", "paths"), 1):
