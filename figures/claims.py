@@ -47,8 +47,9 @@ def claims_table(results):
              "below every other setting, the increasing schedule included. Where a verdict stays "
              "open, it gives the seeds it would need: the fewest seeds per setting at which the t "
              "interval of the reading used would exclude 0 (for *near the best*: lie within the "
-             "±10% band, or wholly outside it where the difference is outside), were the seeds' difference and spread to stay as measured (a projection "
-             "from few seeds, not a promise).", "",
+             "±10% band, or wholly outside it where the difference is outside), were the seeds' "
+             "difference and spread to stay as measured (a projection from few seeds, not a "
+             "promise).", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
     names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
     skipped = []

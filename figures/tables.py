@@ -211,15 +211,16 @@ def episode_ends_table(ends, cap):
              "reference controllers' episodes. An episode ends at a collision or at the "
              f"{cap:,}-step cap; paths per 1,000 steps counts the goals reached over the steps "
              "played.", "",
-             "| setting | episodes | ended in a collision | ran to the cap | paths per 1,000 steps |",
+             "| setting | episodes | ended in a collision | ran to the cap "
+             "| paths per 1,000 steps |",
              "|---|---|---|---|---|"]
     learners = sorted((k for k in ends if k not in REFERENCES.values()), key=setting_order)
     references = [k for k in REFERENCES.values() if k in ends]
     for name in learners + references:
         episodes, collided, capped, steps, paths = ends[name]
         shown = label(name) if name in learners else name
-        lines.append(f"| {shown} | {episodes} | {collided / episodes:.0%} | {capped / episodes:.0%} "
-                     f"| {1000 * paths / steps:.3g} |")
+        lines.append(f"| {shown} | {episodes} | {collided / episodes:.0%} "
+                     f"| {capped / episodes:.0%} | {1000 * paths / steps:.3g} |")
     return "\n".join(lines) + "\n"
 
 
