@@ -25,11 +25,29 @@ def seeds_needed(pairs):
     return "; seeds per setting to resolve it: " + ", ".join(parts)
 
 
+EVAL_UNITS = {"tetris": "greedy lines per game", "arm_episodic": "success ratio",
+              "arm_continuing": "paths per episode"}
+NAMES = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+
+
+def short_reading(comparison):
+    """The reading a verdict uses, in short: '-8.74 [-44, +26.5] (unpaired)', the difference and
+    its t (or Welch) CI."""
+    low, high = used_intervals(comparison)[0]
+    difference = comparison["diff"]
+    if comparison["uses"] == "paired":
+        difference = comparison["paired_diff"]
+    return f"{difference:+.3g} [{low:+.3g}, {high:+.3g}] ({comparison['uses']})"
+
+
 def claims_table(results):
     """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores
     {setting: {seed: score}} (or a list in seed order), final gamma1 {setting: {seed: g}})}. A
     difference counts as resolved only where both CIs of the reading the pairing rule picks exclude
     0 (stats.compare); otherwise the verdict says 'not resolved'."""
+    rows, skipped = claim_rows(results)
+    if not rows:
+        return ""
     lines = ["### The paper's claims, checked on the eval scores", "",
              "Eval score: each finished run's mean over the evaluations in its last 20% of steps. "
              f"Each difference is read two ways, and the verdict uses one: {PAIRING_RULE}; "
@@ -51,7 +69,39 @@ def claims_table(results):
              "difference and spread to stay as measured (a projection from few seeds, not a "
              "promise).", "",
              "| claim | task | measured | verdict |", "|---|---|---|---|"]
-    names = {"tetris": "Tetris", "arm_episodic": "episodic arm", "arm_continuing": "continuing arm"}
+    for row in rows:
+        lines.append(f"| {row['claim']} | {row['task']} | {row['measured']} | {row['verdict']} |")
+    if skipped:
+        lines += ["", "Not checked (a setting with fewer than 2 finished seeds, or no adaptive "
+                  f"row): {', '.join(skipped)}."]
+    return "\n".join(lines) + "\n"
+
+
+def claims_brief(results):
+    """The claims table in short, for the README: each claim's verdict and the difference (or the
+    meeting point) it rests on. '' where no claim could be checked."""
+    rows, _ = claim_rows(results)
+    if not rows:
+        return ""
+    lines = ["### The paper's claims in brief", "",
+             "Each claim's verdict and the numbers it rests on, from each finished run's eval "
+             "score (Tetris: greedy lines per game; episodic arm: success ratio; continuing arm: "
+             "paths per episode). A difference is given with the 95% interval of the reading the "
+             "verdict uses, paired or unpaired. The full table, with both readings, the rules "
+             "and the seeds an open verdict would need: \"The paper's claims, checked on the eval "
+             "scores\".", "",
+             "| claim | task | verdict | on what |", "|---|---|---|---|"]
+    for row in rows:
+        verdict = row["verdict"].split(":")[0]
+        lines.append(f"| {row['claim']} | {row['task']} | **{verdict}** | {row['brief']} |")
+    return "\n".join(lines) + "\n"
+
+
+def claim_rows(results):
+    """The claims' rows, each a dict of claim, task, measured and verdict (as claims_table gives
+    them) and brief (the numbers in short), and the tasks not checked."""
+    names = NAMES
+    rows = []
     skipped = []
     for task, (given, finals) in results.items():
         by_seed = {}
@@ -87,8 +137,10 @@ def claims_table(results):
                        else "not resolved: a CI reaches past ±10% of the best's score"
                        + seeds_needed([(label(best), against[best], by_seed["adaptive"],
                                         by_seed[best], to_edge)]))
-            lines.append(f"| adaptive is near the best fixed γ | {names[task]} | {measured} | "
-                         f"{verdict} |")
+            brief = (f"adaptive − {label(best)} (the best fixed γ): "
+                     f"{short_reading(against[best])}; the claim's band: ±{band:.3g}")
+            rows.append(dict(claim="adaptive is near the best fixed γ", task=names[task],
+                             measured=measured, verdict=verdict, brief=brief))
         else:
             beaten = [k for k in ranked if against[k]["sign"] > 0]
             below = [k for k in ranked if against[k]["sign"] < 0]
@@ -100,8 +152,9 @@ def claims_table(results):
                                        for k in ranked if k not in beaten]))
             verdict += other_reading(against[best], f"adaptive above {label(best)}",
                                      f"adaptive below {label(best)}")
-            lines.append(f"| adaptive beats every fixed γ | {names[task]} | {measured} | "
-                         f"{verdict} |")
+            brief = f"adaptive − {label(best)} (the best fixed γ): {short_reading(against[best])}"
+            rows.append(dict(claim="adaptive beats every fixed γ", task=names[task],
+                             measured=measured, verdict=verdict, brief=brief))
         met = np.array(list(finals["adaptive"].values()))
         # the fixed gamma not resolved below the best (its mean is the highest; with seeds not
         # all shared a paired reading may even put another above it)
@@ -124,12 +177,16 @@ def claims_table(results):
                              f"{best[5:]}; resolved below it: {below}")
         coin = {"holds": "hold too", "fails": "fail",
                 "not resolved": "not be resolved"}[meets_near_best(COIN_MEETING)[0]]
-        lines.append(f"| γ1 meets near the best fixed γ | {names[task]} | final γ1 "
-                     f"{fmt_interval(met)}; fixed γ by mean score: "
-                     f"{', '.join(k[5:] for k in ranked)}; tied with the best: "
-                     f"{', '.join(k[5:] for k in top)}; a fair coin's mean meeting point, "
-                     f"{COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would "
-                     f"{coin} | {meets_near_best(met.mean())[1]} |")
+        measured = (f"final γ1 {fmt_interval(met)}; fixed γ by mean score: "
+                    f"{', '.join(k[5:] for k in ranked)}; tied with the best: "
+                    f"{', '.join(k[5:] for k in top)}; a fair coin's mean meeting point, "
+                    f"{COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would "
+                    f"{coin}")
+        brief = (f"γ1 met at {met.mean():.3g} on average, nearest γ = "
+                 f"{nearest_fixed(met.mean())[5:]}; the best fixed γ: {label(best)}; a fair "
+                 f"coin's {COIN_MEETING:.3f} would {coin}")
+        rows.append(dict(claim="γ1 meets near the best fixed γ", task=names[task],
+                         measured=measured, verdict=meets_near_best(met.mean())[1], brief=brief))
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
             over_highest = {k: compare(by_seed[k], by_seed[highest]) for k in ranked}
@@ -141,10 +198,17 @@ def claims_table(results):
                                         by_seed[highest], None)]))
             verdict += other_reading(over_highest[best], f"{label(best)} above {label(highest)}",
                                      f"{label(best)} below {label(highest)}")
-            lines.append(f"| the highest fixed γ is best | {names[task]} | {label(highest)} "
-                         f"{fmt_interval(fixed[highest])}; best fixed, {label(best)}, "
-                         f"{fmt_interval(fixed[best])}; it − {label(highest)}: "
-                         f"{reading(over_highest[best])} | {verdict} |")
+            measured = (f"{label(highest)} {fmt_interval(fixed[highest])}; best fixed, "
+                        f"{label(best)}, {fmt_interval(fixed[best])}; it − {label(highest)}: "
+                        f"{reading(over_highest[best])}")
+            # the runner-up against the highest gamma where that is the best, else the best
+            rival = best
+            if highest == best:
+                rival = ranked[1]
+            brief = (f"{label(highest)} scores {np.mean(fixed[highest]):.3g}; {label(rival)} − "
+                     f"{label(highest)}: {short_reading(over_highest[rival])}")
+            rows.append(dict(claim="the highest fixed γ is best", task=names[task],
+                             measured=measured, verdict=verdict, brief=brief))
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"),
                             key=lambda k: np.mean(scores[k]))
@@ -160,12 +224,11 @@ def claims_table(results):
                                         None) for k in others if k not in above]))
             verdict += other_reading(over_099[worst], f"γ = 0.99 below {label(worst)}",
                                      f"γ = 0.99 above {label(worst)}")
-            lines.append(f"| γ = 0.99 is worst | {names[task]} | γ = 0.99 "
-                         f"{fmt_interval(fixed['fixed0.99'])}; the lowest of the others, "
-                         f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99: "
-                         f"{reading(over_099[worst])} | {verdict} |")
-    if skipped:
-        lines += ["", "Not checked (a setting with fewer than 2 finished seeds, or no adaptive "
-                  f"row): {', '.join(skipped)}."]
-    checked = any(line.startswith("| ") and not line.startswith("| claim") for line in lines)
-    return "\n".join(lines) + "\n" if checked else ""
+            measured = (f"γ = 0.99 {fmt_interval(fixed['fixed0.99'])}; the lowest of the others, "
+                        f"{label(worst)}, {fmt_interval(scores[worst])}; it − γ = 0.99: "
+                        f"{reading(over_099[worst])}")
+            brief = (f"{label(worst)} (the next lowest) − γ = 0.99: "
+                     f"{short_reading(over_099[worst])}")
+            rows.append(dict(claim="γ = 0.99 is worst", task=names[task],
+                             measured=measured, verdict=verdict, brief=brief))
+    return rows, skipped

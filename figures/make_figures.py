@@ -45,7 +45,7 @@ import numpy as np
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
-from claims import claims_table
+from claims import claims_brief, claims_table
 from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, episode_ends,
                   final_gamma1, load_evals, load_task, non_training_share, read_references)
 from plots import (coin_flip_figure, curve_figure, eval_figure, gamma_figure, meeting_figure,
@@ -195,8 +195,9 @@ def main(argv=None):
               else f"{task}: no runs under {data / task}, skipped")
         if results[task]:
             details += final_gamma_lines(task, results[task][1])
-    tables += [claims_table({task: found for task, found in results.items() if found}),
-               meeting_table(results), cost_table(data)]
+    checked = {task: found for task, found in results.items() if found}
+    tables += [claims_table(checked), claims_brief(checked), meeting_table(results),
+               cost_table(data)]
     written = meeting_figure(results, out)
     if written:
         print(f"eval score against the meeting point: {shown([written], out)}")

@@ -934,6 +934,35 @@ def test_the_claims_table_uses_the_paired_reading_where_seeds_correlate():
     assert stats.PAIRING_RULE in table
 
 
+
+def test_the_claims_in_brief_give_each_verdict_and_the_reading_it_used():
+    """The README's short table says what the full table says: each row's verdict word, and the
+    difference with the interval of the reading the verdict used (paired here, where the seeds
+    correlate; unpaired where they do not)."""
+    adaptive = {seed: effect + 2.0 + JITTER[seed] for seed, effect in SEED_EFFECT.items()}
+    fixed75 = dict(SEED_EFFECT)
+    fixed99 = {seed: 0.1 * effect for seed, effect in SEED_EFFECT.items()}
+    finals = {"adaptive": {seed: 0.76 for seed in SEED_EFFECT}}
+    results = {"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75, "fixed0.99": fixed99},
+                          finals)}
+    full = claims.claims_table(results)
+    brief = claims.claims_brief(results)
+    def rows(table):
+        return [r.split(" | ") for r in table.splitlines() if r.startswith("| ")][1:]
+    assert len(rows(brief)) == len(rows(full)) == 2
+    for long_row, short_row in zip(rows(full), rows(brief)):
+        assert short_row[:2] == long_row[:2]  # claim and task
+        word = long_row[3].split(":")[0]
+        assert short_row[2] == f"**{word}**"
+    comparison = stats.compare(adaptive, fixed75)
+    low, high = comparison["paired_t"]
+    beats = rows(brief)[0]
+    assert beats[2] == "**holds**"
+    assert beats[3] == (f"adaptive − γ = 0.75 (the best fixed γ): {comparison['paired_diff']:+.3g} "
+                        f"[{low:+.3g}, {high:+.3g}] (paired) |")
+    assert "γ1 met at 0.76 on average, nearest γ = 0.75" in rows(brief)[1][3]
+    assert claims.claims_brief({}) == ""
+
 def test_every_verdict_uses_the_paired_reading_where_seeds_correlate():
     finals = {"adaptive": {seed: 0.8 for seed in SEED_EFFECT}}
     def shifted(by):
