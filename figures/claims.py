@@ -92,8 +92,10 @@ def claims_brief(results):
              "scores\".", "",
              "| claim | task | verdict | on what |", "|---|---|---|---|"]
     for row in rows:
-        verdict = row["verdict"].split(":")[0]
-        lines.append(f"| {row['claim']} | {row['task']} | **{verdict}** | {row['brief']} |")
+        # the verdict's word in bold and its reason, without the seeds an open one would need
+        word, _, reason = row["verdict"].partition(": ")
+        reason = reason.split("; ")[0]
+        lines.append(f"| {row['claim']} | {row['task']} | **{word}**: {reason} | {row['brief']} |")
     return "\n".join(lines) + "\n"
 
 
@@ -182,9 +184,11 @@ def claim_rows(results):
                     f"{', '.join(k[5:] for k in top)}; a fair coin's mean meeting point, "
                     f"{COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would "
                     f"{coin}")
+        coin_brief = {"holds": "would pass too", "fails": "would fail",
+                      "not resolved": "would be open too"}[meets_near_best(COIN_MEETING)[0]]
         brief = (f"γ1 met at {met.mean():.3g} on average, nearest γ = "
                  f"{nearest_fixed(met.mean())[5:]}; the best fixed γ: {label(best)}; a fair "
-                 f"coin's {COIN_MEETING:.3f} would {coin}")
+                 f"coin's meeting point, {COIN_MEETING:.3f}, {coin_brief}")
         rows.append(dict(claim="γ1 meets near the best fixed γ", task=names[task],
                          measured=measured, verdict=meets_near_best(met.mean())[1], brief=brief))
         if task == "arm_episodic":

@@ -952,12 +952,12 @@ def test_the_claims_in_brief_give_each_verdict_and_the_reading_it_used():
     assert len(rows(brief)) == len(rows(full)) == 2
     for long_row, short_row in zip(rows(full), rows(brief)):
         assert short_row[:2] == long_row[:2]  # claim and task
-        word = long_row[3].split(":")[0]
-        assert short_row[2] == f"**{word}**"
+        word, _, reason = long_row[3].removesuffix(" |").partition(": ")
+        assert short_row[2] == f"**{word}**: {reason.split('; ')[0]}"
     comparison = stats.compare(adaptive, fixed75)
     low, high = comparison["paired_t"]
     beats = rows(brief)[0]
-    assert beats[2] == "**holds**"
+    assert beats[2] == "**holds**: above every fixed γ (the unpaired reading: not resolved)"
     assert beats[3] == (f"adaptive − γ = 0.75 (the best fixed γ): {comparison['paired_diff']:+.3g} "
                         f"[{low:+.3g}, {high:+.3g}] (paired) |")
     assert "γ1 met at 0.76 on average, nearest γ = 0.75" in rows(brief)[1][3]
