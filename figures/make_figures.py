@@ -47,14 +47,15 @@ import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
 from claims import claims_brief, claims_table
 from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, episode_ends,
-                  final_gamma1, load_evals, load_task, non_training_share, read_references)
+                  final_gamma1, load_evals, load_task, non_training_share, read_references,
+                  training_ends)
 from plots import (coin_flip_figure, curve_figure, eval_figure, gamma_figure, meeting_figure,
                    move_order_figure)
 from stats import (EVAL_LAST, TOOK_OFF, best_mean, coin_flip_groups, eval_scores,
                    eval_scores_by_seed, move_order_groups)
-from tables import (COPY, coin_flip_table, cost_table, csweep_table, delta_table, documents,
-                    episode_ends_table, eval_table, meeting_table, move_order_table, sync_readme,
-                    take_off_table, training_table)
+from tables import (COPY, LAST_FRACTION, coin_flip_table, cost_table, csweep_table, delta_table,
+                    documents, episode_ends_table, eval_table, meeting_table, move_order_table,
+                    sync_readme, take_off_table, training_table)
 from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
@@ -123,7 +124,8 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
             straight_line = references.get(REFERENCES["straight_line"]) if references else None
             floor = np.mean(list(straight_line.values())) if straight_line else None
             text += "\n" + take_off_table(finished, took_off, floor)
-            text += "\n" + episode_ends_table(episode_ends(folder, EVAL_LAST), cap)
+            text += "\n" + episode_ends_table(episode_ends(folder, EVAL_LAST), cap,
+                                               training_ends(folder, LAST_FRACTION))
     # the claims compare finished runs only
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}

@@ -202,25 +202,41 @@ def eval_table(task, evals, shares=(), left_out=0, episodes=None, cap=None, refe
     return "\n".join(lines) + "\n"
 
 
-def episode_ends_table(ends, cap):
+def episode_ends_table(ends, cap, training=None):
     """How the evaluation episodes end, per setting and reference controller (logs.episode_ends):
     the share that ended in a collision, the share that ran to the step cap, and the paths per
-    1,000 steps played."""
+    1,000 steps played; with `training` (logs.training_ends), the same two of the training
+    episodes beside them."""
     lines = [f"How the evaluation episodes end: every finished run's episodes in the eval score's "
              f"window (the last {EVAL_LAST:.0%} of its env steps), all seeds together, and the "
              "reference controllers' episodes. An episode ends at a collision or at the "
              f"{cap:,}-step cap; paths per 1,000 steps counts the goals reached over the steps "
-             "played.", "",
-             "| setting | episodes | ended in a collision | ran to the cap "
-             "| paths per 1,000 steps |",
-             "|---|---|---|---|---|"]
+             "played."]
+    head = "| setting | episodes | ended in a collision | ran to the cap | paths per 1,000 steps |"
+    rule = "|---|---|---|---|---|"
+    if training:
+        lines[0] += (f" Training: the same runs' last {LAST_FRACTION:.0%} of training episodes "
+                     "(sampled actions, cut at the training limit), their share ended in a "
+                     "collision and their paths per 1,000 steps.")
+        head += " training: ended in a collision | training: paths per 1,000 steps |"
+        rule += "---|---|"
+    lines += ["", head, rule]
     learners = sorted((k for k in ends if k not in REFERENCES.values()), key=setting_order)
     references = [k for k in REFERENCES.values() if k in ends]
     for name in learners + references:
         episodes, collided, capped, steps, paths = ends[name]
         shown = label(name) if name in learners else name
-        lines.append(f"| {shown} | {episodes} | {collided / episodes:.0%} "
-                     f"| {capped / episodes:.0%} | {1000 * paths / steps:.3g} |")
+        row = (f"| {shown} | {episodes} | {collided / episodes:.0%} "
+               f"| {capped / episodes:.0%} | {1000 * paths / steps:.3g} |")
+        if training:
+            trained = training.get(name)
+            if trained is None:
+                row += " – | – |"
+            else:
+                train_episodes, train_collided, train_steps, train_paths = trained
+                row += (f" {train_collided / train_episodes:.0%} "
+                        f"| {1000 * train_paths / train_steps:.3g} |")
+        lines.append(row)
     return "\n".join(lines) + "\n"
 
 

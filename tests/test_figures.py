@@ -660,6 +660,21 @@ def test_episode_ends_counts_the_eval_window_and_the_references(tmp_path):
     assert "| γ = 0.9 | 3 | 67% | 33% | 4.63 |" in table  # 5 paths in 1,080 steps
     assert "| straight line (floor, no learning) | 2 | 100% | 0% | 80 |" in table
     assert "1,000-step cap" in table
+    # training episodes: the last 10% of each finished run's episodes.csv, beside the evaluation's
+    training_columns = ["global_step", "episode_return", "length", "goal_reached", "collision",
+                        "paths"]
+    crash = {"global_step": 0, "episode_return": 0, "length": 50, "goal_reached": 1,
+             "collision": 1, "paths": 3}
+    stop = dict(crash, length=200, collision=0, paths=1)
+    write_csv(tmp_path / "a" / "episodes.csv", training_columns, [crash] * 9 + [stop] * 10)
+    write_csv(tmp_path / "c" / "episodes.csv", training_columns, [crash] * 10)  # unfinished
+    trained = logs.training_ends(tmp_path, 0.5)  # the last 10 of a's 19 episodes: the 10 stops
+    assert trained == {"fixed0.9": [10, 0, 2000, 10]}
+    trained = logs.training_ends(tmp_path, 0.6)  # the last 12: 2 crashes and the 10 stops
+    assert trained == {"fixed0.9": [12, 2, 2100, 16]}
+    table = tables.episode_ends_table(ends, 1000, trained)
+    assert "| γ = 0.9 | 3 | 67% | 33% | 4.63 | 17% | 7.62 |" in table  # 16 paths in 2,100 steps
+    assert "| straight line (floor, no learning) | 2 | 100% | 0% | 80 | – | – |" in table
 
 
 def test_the_take_off_caption_names_a_floor_above_its_threshold():
