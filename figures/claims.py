@@ -102,7 +102,6 @@ def claims_brief(results):
 def claim_rows(results):
     """The claims' rows, each a dict of claim, task, measured and verdict (as claims_table gives
     them) and brief (the numbers in short), and the tasks not checked."""
-    names = NAMES
     rows = []
     skipped = []
     for task, (given, finals) in results.items():
@@ -115,7 +114,7 @@ def claim_rows(results):
         scores = {setting: list(values.values()) for setting, values in by_seed.items()}
         fixed = {k: v for k, v in scores.items() if k.startswith("fixed")}
         if "adaptive" not in scores or len(fixed) < 2 or min(map(len, scores.values())) < 2:
-            skipped.append(names[task])
+            skipped.append(NAMES[task])
             continue
         ranked = sorted(fixed, key=lambda k: -np.mean(fixed[k]))
         best = ranked[0]
@@ -141,7 +140,7 @@ def claim_rows(results):
                                         by_seed[best], to_edge)]))
             brief = (f"adaptive − {label(best)} (the best fixed γ): "
                      f"{short_reading(against[best])}; the claim's band: ±{band:.3g}")
-            rows.append(dict(claim="adaptive is near the best fixed γ", task=names[task],
+            rows.append(dict(claim="adaptive is near the best fixed γ", task=NAMES[task],
                              measured=measured, verdict=verdict, brief=brief))
         else:
             beaten = [k for k in ranked if against[k]["sign"] > 0]
@@ -155,7 +154,7 @@ def claim_rows(results):
             verdict += other_reading(against[best], f"adaptive above {label(best)}",
                                      f"adaptive below {label(best)}")
             brief = f"adaptive − {label(best)} (the best fixed γ): {short_reading(against[best])}"
-            rows.append(dict(claim="adaptive beats every fixed γ", task=names[task],
+            rows.append(dict(claim="adaptive beats every fixed γ", task=NAMES[task],
                              measured=measured, verdict=verdict, brief=brief))
         met = np.array(list(finals["adaptive"].values()))
         # the fixed gamma not resolved below the best (its mean is the highest; with seeds not
@@ -177,19 +176,19 @@ def claim_rows(results):
                              if nearest == best else
                              f"holds: the nearest fixed γ, {nearest[5:]}, is tied with the best, "
                              f"{best[5:]}; resolved below it: {below}")
-        coin = {"holds": "hold too", "fails": "fail",
-                "not resolved": "not be resolved"}[meets_near_best(COIN_MEETING)[0]]
+        coin_kind = meets_near_best(COIN_MEETING)[0]
+        coin = {"holds": "hold too", "fails": "fail", "not resolved": "not be resolved"}[coin_kind]
         measured = (f"final γ1 {fmt_interval(met)}; fixed γ by mean score: "
                     f"{', '.join(k[5:] for k in ranked)}; tied with the best: "
                     f"{', '.join(k[5:] for k in top)}; a fair coin's mean meeting point, "
                     f"{COIN_MEETING:.3f} (nearest {nearest_fixed(COIN_MEETING)[5:]}), would "
                     f"{coin}")
         coin_brief = {"holds": "would pass too", "fails": "would fail",
-                      "not resolved": "would be open too"}[meets_near_best(COIN_MEETING)[0]]
+                      "not resolved": "would be open too"}[coin_kind]
         brief = (f"γ1 met at {met.mean():.3g} on average, nearest γ = "
                  f"{nearest_fixed(met.mean())[5:]}; the best fixed γ: {label(best)}; a fair "
                  f"coin's meeting point, {COIN_MEETING:.3f}, {coin_brief}")
-        rows.append(dict(claim="γ1 meets near the best fixed γ", task=names[task],
+        rows.append(dict(claim="γ1 meets near the best fixed γ", task=NAMES[task],
                          measured=measured, verdict=meets_near_best(met.mean())[1], brief=brief))
         if task == "arm_episodic":
             highest = max(fixed, key=lambda k: float(k[5:]))
@@ -211,7 +210,7 @@ def claim_rows(results):
                 rival = ranked[1]
             brief = (f"{label(highest)} scores {np.mean(fixed[highest]):.3g}; {label(rival)} − "
                      f"{label(highest)}: {short_reading(over_highest[rival])}")
-            rows.append(dict(claim="the highest fixed γ is best", task=names[task],
+            rows.append(dict(claim="the highest fixed γ is best", task=NAMES[task],
                              measured=measured, verdict=verdict, brief=brief))
         if task == "arm_continuing" and "fixed0.99" in fixed:
             others = sorted((k for k in scores if k != "fixed0.99"),
@@ -233,6 +232,6 @@ def claim_rows(results):
                         f"{reading(over_099[worst])}")
             brief = (f"{label(worst)} (the next lowest) − γ = 0.99: "
                      f"{short_reading(over_099[worst])}")
-            rows.append(dict(claim="γ = 0.99 is worst", task=names[task],
+            rows.append(dict(claim="γ = 0.99 is worst", task=NAMES[task],
                              measured=measured, verdict=verdict, brief=brief))
     return rows, skipped
