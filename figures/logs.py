@@ -185,25 +185,25 @@ def episode_ends(folder, last_share):
     return ends
 
 
-def training_ends(folder, last_share):
+def training_ends(runs, unfinished, last_share):
     """How the training episodes end, beside the evaluation's: {setting: [episodes, collided, env
-    steps, paths]} summed over every finished run's last `last_share` of training episodes
-    (episodes.csv[.gz], sampled actions), for the runs that log collisions."""
+    steps, paths]} summed over each finished run's last `last_share` of training episodes
+    (sampled actions), for the runs that log collisions. runs, unfinished: as load_task gives
+    them, so the episode logs it read are not read again."""
     ends = {}
-    for run in sorted(p for p in folder.iterdir() if p.is_dir()):
-        if not (run / "final.json").exists():
-            continue
-        training = read_training(run)
-        if training is None or not all(c in training for c in ("collision", "length", "paths")):
-            continue
-        count = len(training["length"])
-        last = slice(int((1 - last_share) * count), count)
-        setting = run_setting(json.loads((run / "args.json").read_text()))[0]
-        total = ends.setdefault(setting, [0, 0, 0, 0])
-        total[0] += count - last.start
-        total[1] += int(training["collision"][last].sum())
-        total[2] += int(training["length"][last].sum())
-        total[3] += int(training["paths"][last].sum())
+    for setting, by_seed in runs.items():
+        for seed, (training, _) in sorted(by_seed.items()):
+            if seed in unfinished.get(setting, set()):
+                continue
+            if not all(column in training for column in ("collision", "length", "paths")):
+                continue
+            count = len(training["length"])
+            last = slice(int((1 - last_share) * count), count)
+            total = ends.setdefault(setting, [0, 0, 0, 0])
+            total[0] += count - last.start
+            total[1] += int(training["collision"][last].sum())
+            total[2] += int(training["length"][last].sum())
+            total[3] += int(training["paths"][last].sum())
     return ends
 
 

@@ -125,7 +125,7 @@ def grid_outputs(task, folder, out, episode_axis=False, td_adaptive=None):
             floor = np.mean(list(straight_line.values())) if straight_line else None
             text += "\n" + take_off_table(finished, took_off, floor)
             text += "\n" + episode_ends_table(episode_ends(folder, EVAL_LAST), cap,
-                                               training_ends(folder, LAST_FRACTION))
+                                               training_ends(runs, unfinished, LAST_FRACTION))
     # the claims compare finished runs only
     finished_finals = {k: {seed: g for seed, g in by_seed.items() if seed in finished.get(k, {})}
                        for k, by_seed in finals.items()}

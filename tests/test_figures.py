@@ -668,9 +668,15 @@ def test_episode_ends_counts_the_eval_window_and_the_references(tmp_path):
     stop = dict(crash, length=200, collision=0, paths=1)
     write_csv(tmp_path / "a" / "episodes.csv", training_columns, [crash] * 9 + [stop] * 10)
     write_csv(tmp_path / "c" / "episodes.csv", training_columns, [crash] * 10)  # unfinished
-    trained = logs.training_ends(tmp_path, 0.5)  # the last 10 of a's 19 episodes: the 10 stops
+    for name in ("a", "c"):  # load_task reads a run that has logged an update
+        write_csv(tmp_path / name / "updates.csv", ["global_step", "gamma1"],
+                  [{"global_step": 100, "gamma1": 0.9}])
+    runs, unfinished, _ = logs.load_task(tmp_path)
+    # the last 10 of a's 19 episodes: the 10 stops
+    trained = logs.training_ends(runs, unfinished, 0.5)
     assert trained == {"fixed0.9": [10, 0, 2000, 10]}
-    trained = logs.training_ends(tmp_path, 0.6)  # the last 12: 2 crashes and the 10 stops
+    # the last 12: 2 crashes and the 10 stops
+    trained = logs.training_ends(runs, unfinished, 0.6)
     assert trained == {"fixed0.9": [12, 2, 2100, 16]}
     table = tables.episode_ends_table(ends, 1000, trained)
     assert "| γ = 0.9 | 3 | 67% | 33% | 4.63 | 17% | 7.62 |" in table  # 16 paths in 2,100 steps
