@@ -40,12 +40,11 @@ def short_reading(comparison):
     return f"{difference:+.3g} [{low:+.3g}, {high:+.3g}] ({comparison['uses']})"
 
 
-def claims_table(results):
-    """The paper's claims, each checked on the grids' eval scores: results {task: (eval scores
-    {setting: {seed: score}} (or a list in seed order), final gamma1 {setting: {seed: g}})}. A
-    difference counts as resolved only where both CIs of the reading the pairing rule picks exclude
-    0 (stats.compare); otherwise the verdict says 'not resolved'."""
-    rows, skipped = claim_rows(results)
+def claims_table(rows, skipped):
+    """The paper's claims, each checked on the grids' eval scores, as a table of claim_rows' rows
+    and the tasks it skipped. A difference counts as resolved only where both CIs of the reading
+    the pairing rule picks exclude 0 (stats.compare); otherwise the verdict says 'not
+    resolved'."""
     if not rows:
         return ""
     lines = ["### The paper's claims, checked on the eval scores", "",
@@ -77,10 +76,9 @@ def claims_table(results):
     return "\n".join(lines) + "\n"
 
 
-def claims_brief(results):
-    """The claims table in short, for the README: each claim's verdict and the difference (or the
-    meeting point) it rests on. '' where no claim could be checked."""
-    rows, _ = claim_rows(results)
+def claims_brief(rows):
+    """The claims table in short, for the README, from claim_rows' rows: each claim's verdict and
+    the difference (or the meeting point) it rests on. '' where no claim could be checked."""
     if not rows:
         return ""
     lines = ["### The paper's claims in brief", "",
@@ -101,7 +99,9 @@ def claims_brief(results):
 
 def claim_rows(results):
     """The claims' rows, each a dict of claim, task, measured and verdict (as claims_table gives
-    them) and brief (the numbers in short), and the tasks not checked."""
+    them) and brief (the numbers in short), and the tasks not checked, from results {task: (eval
+    scores {setting: {seed: score}} (or a list in seed order), final gamma1 {setting: {seed:
+    g}})}."""
     rows = []
     skipped = []
     for task, (given, finals) in results.items():

@@ -45,7 +45,7 @@ import numpy as np
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
-from claims import claims_brief, claims_table
+from claims import claim_rows, claims_brief, claims_table
 from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, episode_ends,
                   final_gamma1, load_evals, load_task, non_training_share, read_references,
                   training_ends)
@@ -198,7 +198,8 @@ def main(argv=None):
         if results[task]:
             details += final_gamma_lines(task, results[task][1])
     checked = {task: found for task, found in results.items() if found}
-    tables += [claims_table(checked), claims_brief(checked), meeting_table(results),
+    rows, skipped = claim_rows(checked)  # the bootstraps behind both tables, once
+    tables += [claims_table(rows, skipped), claims_brief(rows), meeting_table(results),
                cost_table(data)]
     written = meeting_figure(results, out)
     if written:

@@ -495,6 +495,11 @@ def test_pilot_flatness_and_its_table(tmp_path):
     assert "(`pilot_arm_episodic`, seed 1)" in table
 
 
+def table_of(results):
+    """The full claims table of results, as make_figures.py builds it."""
+    return claims.claims_table(*claims.claim_rows(results))
+
+
 def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     seeds = range(1, 6)
     # each call puts the seeds in another order, so that no two settings' seed scores correlate
@@ -507,7 +512,7 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
                "arm_episodic": ({"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.91, 0.01),
                                  "fixed0.5": scores(0.5, 0.01)}, {"adaptive": {s: 0.6 for s in seeds}}),
                "arm_continuing": ({"adaptive": scores(10, 2), "fixed0.75": scores(11, 2), "fixed0.99": scores(2)}, finals)}
-    table = claims.claims_table(results)
+    table = table_of(results)
     assert "adaptive − it: paired" not in table  # no pair of these settings correlates
     rows = {tuple(r.split(" | ")[:2]): r.split(" | ")[-1] for r in table.splitlines() if r.startswith("| ")}
     assert rows[("| adaptive beats every fixed γ", "Tetris")].startswith("holds")
@@ -520,7 +525,7 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
 
     def verdicts(task, scores_by_setting, gamma1=finals):
         """{claim: verdict} of the claims table of one task."""
-        table = claims.claims_table({task: (scores_by_setting, gamma1)})
+        table = table_of({task: (scores_by_setting, gamma1)})
         return {r.split(" | ")[0]: r.split(" | ")[-1] for r in table.splitlines()}
 
     low = {"adaptive": scores(0.9, 0.01), "fixed0.98": scores(0.5, 0.01), "fixed0.5": scores(0.91, 0.01)}
@@ -531,17 +536,17 @@ def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     assert rows["| adaptive is near the best fixed γ"].startswith("not resolved: a CI reaches past ±10%")
     tied = {"adaptive": scores(9), "fixed0.75": scores(10), "fixed0.99": scores(9.5)}
     assert ("| not resolved: no fixed γ is resolved from the best |"
-            in claims.claims_table({"tetris": (tied, finals)}))
+            in table_of({"tetris": (tied, finals)}))
     # gamma1 meets at 0.76, nearest 0.75, tied with the best (0.9); 0.99 is resolved below 0.9
     nearby = {"adaptive": scores(9), "fixed0.75": scores(9.5), "fixed0.9": scores(10), "fixed0.99": scores(1, 0.1)}
     rows = verdicts("tetris", nearby)
     assert rows["| γ1 meets near the best fixed γ"] == ("holds: the nearest fixed γ, 0.75, is tied with the best, 0.9; "
                                                        "resolved below it: 0.99 |")
     assert ("a fair coin's mean meeting point, 0.745 (nearest 0.75), would hold too |"
-            in claims.claims_table({"tetris": (nearby, finals)}))
+            in table_of({"tetris": (nearby, finals)}))
     far = {"adaptive": scores(9), "fixed0.75": scores(1, 0.1), "fixed0.9": scores(10), "fixed0.99": scores(9.5)}
     assert ("(nearest 0.75), would fail | holds: the nearest fixed γ, 0.9, is the best |"
-            in claims.claims_table({"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})}))
+            in table_of({"tetris": (far, {"adaptive": {s: 0.88 for s in seeds}})}))
     wide = {"adaptive": scores(10, 2), "fixed0.75": scores(30, 40), "fixed0.99": scores(2)}  # 0.75: high mean, wide
     rows = verdicts("arm_continuing", wide)
     assert rows["| γ = 0.99 is worst"] == ("not resolved: below 1 of 2 other settings, not resolved "
@@ -558,7 +563,7 @@ def test_near_the_best_counts_the_seeds_to_resolve_it_either_way():
     best = {1: 0.92, 2: 0.88, 3: 0.91, 4: 0.90, 5: 0.89}
     far = {1: 0.5, 2: 0.9, 3: 0.6, 4: 0.55, 5: 0.7}  # 0.25 below, the band is +-0.09
     finals = {"adaptive": {seed: 0.9 for seed in best}}
-    table = claims.claims_table({"arm_episodic": ({"adaptive": far, "fixed0.98": best,
+    table = table_of({"arm_episodic": ({"adaptive": far, "fixed0.98": best,
                                                    "fixed0.5": {s: 0.3 for s in best}}, finals)})
     row = next(r for r in table.splitlines() if r.startswith("| adaptive is near the best"))
     comparison = stats.compare(far, best)
@@ -917,7 +922,7 @@ def test_an_open_verdict_says_the_seeds_it_would_need():
     adaptive = {1: 10.0, 2: 14.0, 3: 9.0, 4: 13.0, 5: 11.0}
     fixed = {1: 9.0, 2: 12.0, 3: 11.0, 4: 10.0, 5: 8.0}  # r near 0: unpaired, 15 seeds by hand
     low = {seed: 1.0 + 0.1 * seed for seed in range(1, 6)}
-    table = claims.claims_table({"tetris": ({"adaptive": adaptive, "fixed0.7": fixed,
+    table = table_of({"tetris": ({"adaptive": adaptive, "fixed0.7": fixed,
                                              "fixed0.99": low}, finals)})
     row = next(r for r in table.splitlines() if r.startswith("| adaptive beats every fixed γ"))
     assert row.endswith("not resolved: above 1 of 2 fixed γ, not resolved from γ = 0.7; seeds per "
@@ -945,7 +950,7 @@ def test_the_claims_table_uses_the_paired_reading_where_seeds_correlate():
     fixed75 = dict(SEED_EFFECT)
     fixed99 = {seed: 0.1 * effect for seed, effect in SEED_EFFECT.items()}
     finals = {"adaptive": {seed: 0.76 for seed in SEED_EFFECT}}
-    table = claims.claims_table({"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75,
+    table = table_of({"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75,
                                              "fixed0.99": fixed99}, finals)})
     row = next(r for r in table.splitlines() if r.startswith("| adaptive beats every fixed γ"))
     # unpaired, 2 in a spread of 70 is not resolved: the verdict says so too
@@ -966,8 +971,8 @@ def test_the_claims_in_brief_give_each_verdict_and_the_reading_it_used():
     finals = {"adaptive": {seed: 0.76 for seed in SEED_EFFECT}}
     results = {"tetris": ({"adaptive": adaptive, "fixed0.75": fixed75, "fixed0.99": fixed99},
                           finals)}
-    full = claims.claims_table(results)
-    brief = claims.claims_brief(results)
+    full = table_of(results)
+    brief = claims.claims_brief(claims.claim_rows(results)[0])
     def rows(table):
         return [r.split(" | ") for r in table.splitlines() if r.startswith("| ")][1:]
     assert len(rows(brief)) == len(rows(full)) == 2
@@ -982,7 +987,7 @@ def test_the_claims_in_brief_give_each_verdict_and_the_reading_it_used():
     assert beats[3] == (f"adaptive − γ = 0.75 (the best fixed γ): {comparison['paired_diff']:+.3g} "
                         f"[{low:+.3g}, {high:+.3g}] (paired) |")
     assert "γ1 met at 0.76 on average, nearest γ = 0.75" in rows(brief)[1][3]
-    assert claims.claims_brief({}) == ""
+    assert claims.claims_brief(claims.claim_rows({})[0]) == ""
 
 def test_every_verdict_uses_the_paired_reading_where_seeds_correlate():
     finals = {"adaptive": {seed: 0.8 for seed in SEED_EFFECT}}
@@ -990,7 +995,7 @@ def test_every_verdict_uses_the_paired_reading_where_seeds_correlate():
         return {seed: 0.01 * effect + by + 0.001 * JITTER[seed]
                 for seed, effect in SEED_EFFECT.items()}
     def verdicts(task, scores):
-        table = claims.claims_table({task: (scores, finals)})
+        table = table_of({task: (scores, finals)})
         return {r.split(" | ")[0]: r.split(" | ")[-1]
                 for r in table.splitlines() if r.startswith("| ")}
     # near the best: 0.003 apart in a seed spread of 0.7 (scores 0.1-0.8 + 0.9): unpaired, a CI far
