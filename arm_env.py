@@ -281,10 +281,13 @@ class ArmEnv(gym.Env):
         self._place(self._q)
         return hit
 
-    def _sample_free(self, away_from=None):
+    def _sample_free(self, away_from=None, rng=None):
         """A uniform collision-free q in the joint limits; with away_from, one whose distance from
-        it lies in [min_goal_distance, max_goal_distance] (rejection sampling)."""
-        rng, n, limits = self.np_random, self.n_links, self.joint_limits
+        it lies in [min_goal_distance, max_goal_distance] (rejection sampling). Draws from
+        self.np_random, or from rng if given. Moves the pymunk links (callers put them back)."""
+        if rng is None:
+            rng = self.np_random
+        n, limits = self.n_links, self.joint_limits
         shell = away_from is not None and self.max_goal_distance < math.inf
         if shell:  # sample the shell itself: far fewer rejections than drawing from the whole box
             lo, hi = self.min_goal_distance ** n, self.max_goal_distance ** n
@@ -307,6 +310,16 @@ class ArmEnv(gym.Env):
                 return q
         raise RuntimeError(f"no collision-free configuration found in {MAX_SAMPLING_TRIES} tries: "
                            "the obstacles cover (almost) all of the joint space")
+
+    def draw_goal(self, q, rng):
+        """A goal drawn from pose q as the env draws one (Starting State: free, at least 4 beta
+        from q, within max_goal_distance), from the generator rng, not the env's own: what the
+        continuing env would give after an arrival at q, for hindsight copies (sac_adg.py). The
+        env's state and its random numbers are unchanged."""
+        q = self._as_config(q, "q")
+        goal = self._sample_free(away_from=q, rng=rng)
+        self._place(self._q)
+        return np.array(goal)
 
     # ---------------------------------------------------------------- state
     def _as_config(self, q, name):

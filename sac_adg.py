@@ -341,6 +341,7 @@ EPISODE_COLUMNS = LOG_COLUMNS["episodes"]
 UPDATE_COLUMNS = LOG_COLUMNS["updates"]
 EVAL_COLUMNS = LOG_COLUMNS["evals"]
 EVAL_SEED = 1_000_000  # evaluation episode k is seeded seed + EVAL_SEED + k: never a training one
+HINDSIGHT_GOAL_STREAM = 7  # goal_rng is seeded [seed, 7]: a stream apart from np_rng's
 
 
 @dataclass
@@ -349,7 +350,8 @@ class LoopState:
     gamma1: float
     gamma2: float
     adapting: bool  # Eq. 12 still runs: adaptive mode, and gamma1 has not met gamma2
-    np_rng: np.random.Generator  # warm-up actions and batch indices
+    np_rng: np.random.Generator  # warm-up actions, batch indices, hindsight goals and rewards
+    goal_rng: np.random.Generator  # goals drawn for hindsight copies (hindsight_rows)
     obs: np.ndarray
     replay: np.ndarray  # the replay memory D: a float32 row per transition (replay_row)
     stored: int = 0  # rows written to D (= global_step without hindsight copies)
@@ -393,18 +395,31 @@ def replay_row(obs, action, reward, terminated, next_obs):
     return np.concatenate([obs, action, [reward, terminated], next_obs])
 
 
-def hindsight_rows(segment, goal, arm, relabels, rng):
+def hindsight_rows(segment, arm, relabels, rng, goal_rng):
     """--her-relabels: `relabels` copies of each transition of a segment (the steps toward one
-    goal), each with the goal replaced by a pose the arm reached at that step or later (the
+    goal), each with the goal replaced by a free pose the arm reached at that step or later (the
     'future' strategy of Andrychowicz et al. 2017), its reward and end recomputed by the env's
     own rules (Rewards): -collision_penalty and an end on a collision, a goal reward drawn from
-    {1, 2, 3} on reaching the new goal (an end in episodic mode), 0 otherwise."""
+    {1, 2, 3} on reaching the new goal (an end in episodic mode), 0 otherwise.
+
+    Every copy is a transition the env could make. A colliding pose is never a goal (the env
+    draws free goals), so the copies of a colliding last step, which has no free pose after it,
+    take goals drawn as the env draws them from the step's start. After a relabelled arrival in
+    continuing mode the next observation carries a goal drawn as the env draws one after an
+    arrival (free, at least 4 beta away). Those goals come from goal_rng, a stream of their own,
+    so that the real transitions and the batch indices (rng) are the same with or without them."""
     rows = []
+    free_until = len(segment)  # segment[:free_until] end at free poses: all but a collision
+    if segment[-1][3]:
+        free_until = len(segment) - 1
     for t in range(len(segment)):
         q, action, q_next, collision = segment[t]
         for _copy in range(relabels):
-            later = rng.integers(t, len(segment))
-            new_goal = segment[later][2]
+            if t < free_until:
+                later = rng.integers(t, free_until)
+                new_goal = segment[later][2]
+            else:  # the colliding step: no free pose reached at or after it
+                new_goal = arm.draw_goal(q, goal_rng)
             reached = arm.reaches(q_next, new_goal)
             reward = 0.0
             terminated = False
@@ -415,10 +430,9 @@ def hindsight_rows(segment, goal, arm, relabels, rng):
                 reward = float(rng.integers(1, 4))
                 terminated = arm.mode == "episodic"
             next_goal = new_goal
-            if reached and arm.mode == "continuing":
-                # the continuing env would draw a next goal here; the copy takes the goal the
-                # arm was really sent to, a random free pose drawn by the env
-                next_goal = goal
+            if reached and not terminated:
+                # continuing mode: on arrival the env draws the next goal from the arrival pose
+                next_goal = arm.draw_goal(q_next, goal_rng)
             rows.append(replay_row(arm.observe(q, new_goal), action, reward, terminated,
                                    arm.observe(q_next, next_goal)))
     return rows
@@ -541,6 +555,7 @@ def train(args):
         row_size = 2 * n_obs + n_act + 2
         state = LoopState(gamma1=gamma1, gamma2=gamma2, adapting=mode == "adaptive",
                           np_rng=np.random.default_rng(args.seed),
+                          goal_rng=np.random.default_rng([args.seed, HINDSIGHT_GOAL_STREAM]),
                           obs=env.reset(seed=args.seed)[0],
                           replay=np.zeros((args.buffer_size, row_size), np.float32))
     logs = run.open_logs()
@@ -562,8 +577,7 @@ def train(args):
             else:
                 action = actor.act(state.obs)
             if relabels:
-                pose = env.unwrapped.q  # the pose and goal this step starts from
-                goal = env.unwrapped.q_goal
+                pose = env.unwrapped.q  # the pose this step starts from
             next_obs, reward, terminated, truncated, info = env.step(action)
             row = replay_row(state.obs, action, reward, terminated, next_obs)
             state.replay[state.stored % args.buffer_size] = row
@@ -574,8 +588,8 @@ def train(args):
                 state.segment.append((pose, action, env.unwrapped.q, info["collision"]))
                 segment_over = terminated or truncated or info["goal_reached"]
                 if segment_over:
-                    copies = hindsight_rows(state.segment, goal, env.unwrapped, relabels,
-                                            state.np_rng)
+                    copies = hindsight_rows(state.segment, env.unwrapped, relabels,
+                                            state.np_rng, state.goal_rng)
                     for copy_row in copies:
                         state.replay[state.stored % args.buffer_size] = copy_row
                         state.stored += 1

@@ -815,25 +815,51 @@ def walk(mode, actions, seed=0):
     return env, segment, goal
 
 
+def split_row(row, n_obs, n_act=2):
+    """obs, action, reward, terminated, next_obs of a replay row."""
+    return np.split(row, np.cumsum([n_obs, n_act, 1, 1]))
+
+
+def pose_and_goal(obs, n_links=2):
+    """q and q_goal back from an observation [cos q, sin q, (q_goal - q) / pi, ...]."""
+    q = np.arctan2(obs[n_links:2 * n_links].astype(np.float64), obs[:n_links].astype(np.float64))
+    return q, q + np.pi * obs[2 * n_links:3 * n_links].astype(np.float64)
+
+
+def assert_drawn_as_the_env_draws(env, q, goal):
+    """The env's goal rule (arm_env.ArmEnv, Starting State): free, at least 4 beta from q."""
+    assert not env.collides(goal)
+    assert np.linalg.norm(goal - q) >= env.min_goal_distance - 1e-5
+    assert np.all(np.abs(goal) <= np.pi + 1e-6)
+
+
 @pytest.mark.parametrize("mode", ["episodic", "continuing"])
-def test_hindsight_rows_take_later_poses_as_goals_and_the_envs_rewards(mode):
-    env, segment, goal = walk(mode, [[1.0, -0.5]] * 12)
+@pytest.mark.parametrize("actions", [[[1.0, -0.5]] * 12, [[0.3, 1.0]] * 40])
+def test_hindsight_rows_take_later_free_poses_as_goals_and_the_envs_rewards(mode, actions):
+    env, segment, goal = walk(mode, actions)
     n_obs = env.observation_space.shape[0]
     relabels = 3
-    copies = sac_adg.hindsight_rows(segment, goal, env, relabels, np.random.default_rng(0))
+    copies = sac_adg.hindsight_rows(segment, env, relabels, np.random.default_rng(0),
+                                    np.random.default_rng(1))
     assert len(copies) == relabels * len(segment)
     reached_last = 0
     for index, row in enumerate(copies):
         t = index // relabels
         pose, action, pose_next, collision = segment[t]
-        obs, act, reward, terminated, next_obs = np.split(row, np.cumsum([n_obs, 2, 1, 1]))
-        # the goal is q + offset * pi (Observation Space), one of the poses reached at t or later
+        obs, act, reward, terminated, next_obs = split_row(row, n_obs)
         new_goal = pose + obs[4:6].astype(np.float64) * np.pi
-        later = [np.abs(new_goal - segment[f][2]).max() < 1e-5 for f in range(t, len(segment))]
-        assert any(later)
+        assert not env.collides(new_goal)  # never a colliding pose
+        if collision:  # the colliding step: a goal as the env draws one from its start
+            assert_drawn_as_the_env_draws(env, pose, new_goal)
+        else:  # one of the free poses reached at t or later
+            later = [np.abs(new_goal - segment[f][2]).max() < 1e-5 for f in range(t, len(segment))
+                     if not segment[f][3]]
+            assert any(later)
         assert np.allclose(obs, env.observe(pose, new_goal), atol=1e-6)
         assert np.array_equal(act, action)
         reached = env.reaches(pose_next, new_goal)
+        next_pose, next_goal = pose_and_goal(next_obs)
+        assert np.allclose(next_pose, pose_next, atol=1e-5)
         if collision:
             assert reward[0] == -env.collision_penalty and terminated[0] == 1
         elif reached:
@@ -842,12 +868,60 @@ def test_hindsight_rows_take_later_poses_as_goals_and_the_envs_rewards(mode):
             assert terminated[0] == (mode == "episodic")
         else:
             assert reward[0] == 0.0 and terminated[0] == 0
-        next_goal = new_goal
-        if reached and mode == "continuing":
-            next_goal = goal  # the goal the arm was sent to follows a hindsight arrival
-        assert np.allclose(next_obs, env.observe(pose_next, next_goal), atol=1e-5)
+        if reached and mode == "continuing" and not collision:
+            # the env draws the next goal from the arrival pose: free, at least 4 beta away
+            assert_drawn_as_the_env_draws(env, pose_next, next_goal)
+        else:
+            assert np.allclose(next_goal, new_goal, atol=1e-5)
     if not segment[-1][3]:  # the last step's copies can only take its own next pose: reached
         assert reached_last == relabels
+
+
+def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_could_draw():
+    """Replays continuing segments as train() cuts them (straight-line steps, so many arrive and
+    some collide) and checks every stored row: an arrival's next goal is drawn by the env's rule,
+    any other row keeps its goal; the goal draws leave np_rng's stream as it was."""
+    import arm_env
+    import arm_reference
+    env = arm_env.ArmEnv(mode="continuing", max_episode_steps=400)
+    controller = arm_reference.StraightLine(env)
+    n_obs = env.observation_space.shape[0]
+    rng = np.random.default_rng(0)
+    twin_rng = np.random.default_rng(0)  # the same stream, with other goal draws
+    rows = []
+    arrivals = {"real": 0, "relabelled": 0}
+    for episode in range(6):
+        obs = env.reset(seed=episode)[0]
+        segment = []
+        done = False
+        while not done:
+            pose = env.q
+            action = controller.act(obs) + 0.3 * rng.standard_normal(2).astype(np.float32)
+            action = np.clip(action, -1, 1)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            rows.append(("real", sac_adg.replay_row(obs, action, reward, terminated, next_obs)))
+            segment.append((pose, action, env.q, info["collision"]))
+            done = terminated or truncated
+            if done or info["goal_reached"]:
+                state = rng.bit_generator.state
+                copies = sac_adg.hindsight_rows(segment, env, 4, rng, np.random.default_rng(1))
+                twin_rng.bit_generator.state = state
+                sac_adg.hindsight_rows(segment, env, 4, twin_rng, np.random.default_rng(99))
+                assert rng.bit_generator.state == twin_rng.bit_generator.state
+                rows += [("relabelled", row) for row in copies]
+                segment = []
+            obs = next_obs
+    for kind, row in rows:
+        obs, _act, reward, terminated, next_obs = split_row(row, n_obs)
+        _pose, goal = pose_and_goal(obs)
+        next_pose, next_goal = pose_and_goal(next_obs)
+        if reward[0] > 0:
+            assert terminated[0] == 0
+            assert_drawn_as_the_env_draws(env, next_pose, next_goal)
+            arrivals[kind] += 1
+        else:
+            assert np.allclose(next_goal, goal, atol=1e-5)
+    assert arrivals["real"] >= 20 and arrivals["relabelled"] >= 100
 
 
 def test_her_run_stores_the_copies_and_the_papers_replay_none(tmp_path):
