@@ -28,6 +28,9 @@ DEFAULT_OBSTACLES = (
     ("box", -1.60, -0.80, -1.25, -0.45),
 )
 LINK_RADIUS = 0.04  # half-thickness of a link segment (workspace units)
+# The swept check's resolution (workspace units): no point of a link moves farther than this
+# between two checked poses of a step, the link's own thickness
+SWEEP_SPACING = 2 * LINK_RADIUS
 JOINT_LIMIT = math.pi  # every joint lives in [-pi, pi]; no wrap-around (a real joint stop)
 MIN_GOAL_DISTANCE_IN_BETAS = 4.0  # goals start at least 4*beta away (3+ full steps)
 MAX_SAMPLING_TRIES = 10_000
@@ -108,7 +111,7 @@ class ArmEnv(gym.Env):
     ## Arguments
     `ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
     max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=None,
-    observation="workspace", elbow_limit=None, render_mode=None)`
+    observation="workspace", elbow_limit=None, swept_check=True, render_mode=None)`
 
     * `mode="episodic"`: "episodic" or "continuing" (see above).
     * `n_links=2`: two links make the smallest arm whose joint space has real detours around
@@ -165,7 +168,7 @@ class ArmEnv(gym.Env):
     def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
                  obstacles=None, max_goal_distance=None, observation="workspace",
-                 elbow_limit=None, render_mode=None):
+                 elbow_limit=None, swept_check=True, render_mode=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         _require(_is_int(n_links) and n_links >= 1, "n_links must be an integer >= 1", n_links)
@@ -208,6 +211,10 @@ class ArmEnv(gym.Env):
         self.collision_penalty = float(collision_penalty)
         self.max_episode_steps = int(max_episode_steps)
         self.link_lengths = tuple(float(x) for x in link_lengths)
+        # how far the arm reaches beyond each joint: a joint's turn moves no point farther than
+        # the turn times this (ArmEnv.sweep)
+        self._reach_beyond = [sum(self.link_lengths[i:]) for i in range(n_links)]
+        self.swept_check = bool(swept_check)
         self.render_mode = render_mode
         self.min_goal_distance = float(min_goal_distance)
         self.max_goal_distance = math.inf if max_goal_distance is None else float(max_goal_distance)
@@ -238,6 +245,7 @@ class ArmEnv(gym.Env):
                 shape = pymunk.Poly(self.space.static_body, corners)
             self.space.add(shape)
         link_filter = pymunk.ShapeFilter(group=1)  # same group: links never report each other
+        self._query_filter = link_filter  # ArmEnv._clear's queries do not report the links
         self._bodies, self._links = [], []
         for length in self.link_lengths:
             body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
@@ -273,6 +281,63 @@ class ArmEnv(gym.Env):
             x += length * math.cos(angle)
             y += length * math.sin(angle)
         return hit
+
+    def sweep(self, q_from, q_to):
+        """The first pose along the straight joint-space motion from q_from to q_to at which a link
+        touches an obstacle, or None if the whole motion is free (q_from itself is not checked).
+
+        Sub-steps: the motion is cut into pieces short enough that no point of a link moves more
+        than SWEEP_SPACING between two checked poses. A point of the arm moves at most
+        sum_i |dq_i| * (the reach beyond joint i) over the whole motion, so any obstacle that a
+        link enters deeper than SWEEP_SPACING / 2 is found (tests/test_arm_env.py checks this
+        against a 25 times finer sweep). The env's state is unchanged."""
+        q_from = self._as_config(q_from, "q_from")
+        q_to = self._as_config(q_to, "q_to")
+        stop = self._sweep(q_from, q_to)
+        self._place(self._q)
+        if stop is None:
+            return None
+        return np.array(stop)
+
+    def _sweep(self, q_from, q_to):
+        """sweep() on lists of floats, leaving the links at the returned pose or at q_to."""
+        bound = 0.0
+        reach = self._reach_beyond
+        for a, b, r in zip(q_from, q_to, reach):
+            bound += abs(b - a) * r
+        # Every pose of the motion lies within bound / 2 of its middle pose, point by point: if
+        # the middle pose's links, thickened by bound / 2, touch nothing, no pose of the motion
+        # does (one pymunk query per link; most steps end here)
+        middle = [0.5 * (a + b) for a, b in zip(q_from, q_to)]
+        if self._clear(middle, 0.5 * bound):
+            self._place(q_to)
+            return None
+        pieces = max(1, math.ceil(bound / SWEEP_SPACING))
+        for k in range(1, pieces + 1):
+            fraction = k / pieces
+            q = [a + fraction * (b - a) for a, b in zip(q_from, q_to)]
+            if k == pieces:
+                q = list(q_to)
+            if self._place(q):
+                return q
+        return None
+
+    def _clear(self, q, margin):
+        """True if no link of pose q, thickened by margin, touches an obstacle (pymunk segment
+        queries; the links themselves are not placed)."""
+        x = 0.0
+        y = 0.0
+        angle = 0.0
+        for qi, length in zip(q, self.link_lengths):
+            angle += qi
+            x_end = x + length * math.cos(angle)
+            y_end = y + length * math.sin(angle)
+            if self.space.segment_query((x, y), (x_end, y_end), LINK_RADIUS + margin,
+                                        self._query_filter):
+                return False
+            x = x_end
+            y = y_end
+        return True
 
     def collides(self, q):
         """Ask pymunk whether configuration q touches an obstacle; the env's state is unchanged."""
@@ -418,9 +483,17 @@ class ArmEnv(gym.Env):
         # result clipped to the joint limits).
         q = [min(max(qi + beta * min(max(ai, -1.0), 1.0) + ei, -limit), limit)
              for qi, ai, ei, limit in zip(self._q, a, eps, self.joint_limits)]
-        self._q = q
         self._steps += 1
-        collision = self._place(q)
+        if self.swept_check:
+            # departs from section 5.2: a collision anywhere along the step's motion, not only at
+            # q_{t+1}; the arm stops at the first pose that touches
+            stop = self._sweep(self._q, q)
+            collision = stop is not None
+            if collision:
+                q = stop
+        else:
+            collision = self._place(q)
+        self._q = q
         self._collided = collision
         info = {"goal_reached": False, "collision": collision, "paths": self._paths}
         if collision:

@@ -44,10 +44,12 @@ import sac_adg
 # at 0.05) and some goals' nearest nodes all collide; 0.025 (margin 6) was no better for 4x the
 # grid-building time and 5-8x the evaluation time.
 CELL = 0.05  # rad: grid spacing about this (2 pi / 126 = 0.0499 for [-pi, pi])
-MARGIN = 3  # cells (0.15 rad = 5 noise stds of the default env) kept clear of obstacles
+MARGIN_NOISE_STDS = 5.0  # the margin kept clear of obstacles, in noise stds (rounded to cells):
+# 3 cells (0.15 rad) at noise_std 0.03, the measured best above
 MARGIN_COST = 10.0  # cost factor per cell of depth into the margin: passable when no other way
 LOOKAHEAD = 1.5  # in units of beta: how far along the path the follower aims
-REPLAN_DISTANCE = 2.0  # in cells: farther than this from the path, plan anew (not tuned)
+REPLAN_DISTANCE = 2.0  # in cells: farther than this from the path, plan anew (not tuned), or
+REPLAN_BETAS = 0.5  # half a step, if that is farther: long noisy steps leave the path by more
 
 
 def joint_angles(obs, n_links):
@@ -95,10 +97,11 @@ class GridPlanner:
     little ahead of the last one (never a later loop of the path), and the action aims at the
     path point `lookahead * beta` further along: `a = clip((target - q) / beta, -1, 1)`. The
     path is kept for its goal (a new goal plans a new one) and replanned from q when the noise
-    has pushed the arm more than `REPLAN_DISTANCE` cells away from it.
+    has pushed the arm more than `REPLAN_DISTANCE` cells (or half a step, if more) away from it.
+    The margin defaults to MARGIN_NOISE_STDS noise stds of the env, in cells.
     """
 
-    def __init__(self, env, cell=CELL, margin=MARGIN, margin_cost=MARGIN_COST,
+    def __init__(self, env, cell=CELL, margin=None, margin_cost=MARGIN_COST,
                  lookahead=LOOKAHEAD):
         arm = env.unwrapped
         if arm.n_links != 2:
@@ -110,6 +113,13 @@ class GridPlanner:
         self.nodes = np.linspace(-math.pi, math.pi, self.n)
         self.spacing = self.nodes[1] - self.nodes[0]
         self.lookahead = lookahead * self.beta
+        if margin is None:  # MARGIN_NOISE_STDS noise stds, in cells
+            margin = max(1, round(MARGIN_NOISE_STDS * arm.noise_std / self.spacing))
+        self.margin = margin
+        # how far the arm may stray from the path before a replan, and how far ahead along the
+        # path its nearest point is looked for: a few cells, or more where steps are long
+        self.replan_distance = max(REPLAN_DISTANCE * self.spacing, REPLAN_BETAS * self.beta)
+        self.window = max(WINDOW, math.ceil(WINDOW_BETAS * self.beta / self.spacing))
         colliding = np.zeros((self.n, self.n), dtype=bool)
         for i, q0 in enumerate(self.nodes):
             for j, q1 in enumerate(self.nodes):
@@ -223,10 +233,10 @@ class GridPlanner:
         goal = tuple(np.round(q_goal, 4))
         if goal != self.goal:
             self.replan(q, q_goal, goal)
-        window = self.path[self.index:self.index + WINDOW]
+        window = self.path[self.index:self.index + self.window]
         distances = np.linalg.norm(window - q, axis=1)
         nearest = int(np.argmin(distances))
-        if distances[nearest] > REPLAN_DISTANCE * self.spacing:
+        if distances[nearest] > self.replan_distance:
             self.replan(q, q_goal, goal)
             nearest = 0
         self.index = self.index + nearest
@@ -245,7 +255,8 @@ class GridPlanner:
 # 8-connected moves (row step, column step, length in cells)
 NEIGHBOURS = tuple((di, dj, math.hypot(di, dj))
                    for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj)
-WINDOW = 12  # path points searched ahead of the last nearest one (~0.6 rad of path)
+WINDOW = 12  # path points searched ahead of the last nearest one (~0.6 rad of path), or
+WINDOW_BETAS = 3.0  # three steps' worth, if that is more
 
 
 def dilate(mask, cells):

@@ -494,3 +494,67 @@ def test_elbow_limit_stops_the_elbow_and_keeps_starts_and_goals_inside():
     for bad in (0, -1.0, 4.0, float("nan")):
         with pytest.raises(ValueError, match="elbow_limit"):
             ArmEnv(elbow_limit=bad)
+
+
+# ---- the swept collision check ----------------------------------------------------------------
+def penetration(env, q):
+    """How deep (workspace units) the links of pose q reach into an obstacle; 0 when free.
+    (pymunk 7 reports a segment's overlap with a circle as a positive distance, with a polygon
+    as a negative one: the size is the depth.)"""
+    env._place(list(q))
+    depth = 0.0
+    for link in env._links:
+        for hit in env.space.shape_query(link):
+            for point in hit.contact_point_set.points:
+                depth = max(depth, abs(point.distance))
+    return depth
+
+
+@pytest.mark.parametrize("beta", [0.15, 0.6])
+def test_swept_check_finds_every_pass_through_a_25_times_finer_sweep_finds(beta):
+    env = arm_env.ArmEnv(beta=beta)
+    rng = np.random.default_rng(0)
+    caught = 0
+    passed_unseen_at_the_end_pose = 0
+    for _ in range(1500):
+        q_from = env._sample_free()
+        step = beta * rng.uniform(-1, 1, 2) + 0.2 * beta * rng.standard_normal(2)
+        q_to = np.clip(np.array(q_from) + step, -np.pi, np.pi)
+        stop = env.sweep(q_from, q_to)
+        bound = sum(abs(b - a) * r for a, b, r in zip(q_from, q_to, env._reach_beyond))
+        pieces = 25 * max(1, math.ceil(bound / arm_env.SWEEP_SPACING))
+        fine = [np.array(q_from) + k / pieces * (q_to - np.array(q_from))
+                for k in range(1, pieces + 1)]
+        depths = [penetration(env, q) for q in fine]
+        deepest = max(depths)
+        if deepest > arm_env.SWEEP_SPACING / 2:
+            assert stop is not None  # entered deeper than half the spacing: found
+            caught += 1
+            passed_unseen_at_the_end_pose += depths[-1] == 0
+        if stop is not None:  # a touching pose within one of its pieces after the first one
+            first = next(k for k, d in enumerate(depths) if d > 0)
+            piece = np.linalg.norm(q_to - np.array(q_from)) * 25 / pieces
+            assert np.linalg.norm(fine[first] - stop) <= piece + 1e-9
+            assert penetration(env, stop) > 0
+    assert caught > 10
+    if beta >= 0.6:  # long steps pass through obstacles that a check of q_{t+1} alone misses
+        assert passed_unseen_at_the_end_pose > 5
+
+
+def test_a_step_that_sweeps_through_an_obstacle_collides_and_stops_at_it():
+    # stretched out, the arm touches the circle at (1.3, 0.8) for shoulder angles of about
+    # 0.36-0.74 rad: a step from 0.25 to 0.85 sweeps across it, both ends clear
+    envs = {}
+    for swept in (True, False):
+        env = arm_env.ArmEnv(beta=0.6, noise_std=0.0, swept_check=swept)
+        env.reset(seed=0)
+        env.q = [0.25, 0.0]
+        envs[swept] = env
+    assert not envs[True].collides([0.25, 0.0]) and not envs[True].collides([0.85, 0.0])
+    _, reward, terminated, _, info = envs[False].step([1.0, 0.0])
+    assert not terminated and not info["collision"]  # q_{t+1} alone: unseen
+    _, reward, terminated, _, info = envs[True].step([1.0, 0.0])
+    assert terminated and info["collision"] and reward == -envs[True].collision_penalty
+    stop = envs[True].q
+    assert 0.25 < stop[0] < 0.45 and envs[True].collides(stop)  # stopped where it first touched
+    assert np.allclose(envs[True].sweep([0.25, 0.0], [0.85, 0.0]), stop)
