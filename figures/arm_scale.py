@@ -235,7 +235,17 @@ def main(argv=None):
                         help="5,000-step episodes per beta and margin (0: episodic criteria only)")
     parser.add_argument("--out", type=Path, default=HERE / "arm_scale",
                         help="writes OUT.md and OUT.json")
+    parser.add_argument("--from-json", type=Path, nargs="+", metavar="JSON",
+                        help="measure nothing: write OUT.md from the rows of these OUT.json "
+                             "files (runs of this script over parts of the betas)")
     options = parser.parse_args(argv)
+    if options.from_json:
+        rows = []
+        for path in options.from_json:
+            rows += json.loads(path.read_text())
+        rows.sort(key=lambda r: r["beta"])
+        write(rows, options.out, options.episodic_episodes, options.continuing_episodes, argv)
+        return
     if options.episodic_episodes < 1 or options.continuing_episodes < 0:
         parser.error("need --episodic-episodes >= 1 and --continuing-episodes >= 0")
     if not all(0 < b < math.pi for b in options.betas):
@@ -246,13 +256,16 @@ def main(argv=None):
         rows.append(measure(beta, options.episodic_episodes, options.continuing_episodes))
         print(f"beta {beta:g}: {json.dumps(rows[-1])} ({time.perf_counter() - started:.0f} s)",
               flush=True)
-    chosen = choose(rows)
-    command = "python figures/arm_scale.py " + " ".join(argv or sys.argv[1:])
     options.out.with_suffix(".json").write_text(json.dumps(rows, indent=1) + "\n")
-    options.out.with_suffix(".md").write_text(
-        table(rows, chosen, command.strip(), options.episodic_episodes,
-              options.continuing_episodes))
-    print(f"wrote {options.out.with_suffix('.md')}")
+    write(rows, options.out, options.episodic_episodes, options.continuing_episodes, argv)
+
+
+def write(rows, out, episodic_episodes, continuing_episodes, argv):
+    """OUT.md: the table of rows and the chosen beta."""
+    command = "python figures/arm_scale.py " + " ".join(argv or sys.argv[1:])
+    text = table(rows, choose(rows), command.strip(), episodic_episodes, continuing_episodes)
+    out.with_suffix(".md").write_text(text)
+    print(f"wrote {out.with_suffix('.md')}")
 
 
 if __name__ == "__main__":

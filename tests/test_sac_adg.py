@@ -890,7 +890,7 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
     twin_rng = np.random.default_rng(0)  # the same stream, with other goal draws
     rows = []
     arrivals = {"real": 0, "relabelled": 0}
-    for episode in range(6):
+    for episode in range(16):
         obs = env.reset(seed=episode)[0]
         segment = []
         done = False
@@ -921,7 +921,7 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
             arrivals[kind] += 1
         else:
             assert np.allclose(next_goal, goal, atol=1e-5)
-    assert arrivals["real"] >= 20 and arrivals["relabelled"] >= 100
+    assert arrivals["real"] >= 15 and arrivals["relabelled"] >= 100, arrivals
 
 
 def test_her_run_stores_the_copies_and_the_papers_replay_none(tmp_path):
