@@ -331,15 +331,25 @@ def run_main(train, parse_args, agent, argv=None):
         sys.exit(130)
 
 
+# the arm's scale before issue 37 (arm_env.ArmEnv's defaults then)
+EARLIER_ARM_SCALE = {"beta": 0.15, "noise_std": 0.03, "swept_check": False}
+
+
 def sac_args_as_today(saved):
     """A sac_adg run's args.json as today's flags would state it: what older runs took from
     defaults that have changed since is spelt out. Runs made before the paper's goal sampler became
     the env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away;
     runs made before the arm-learner search (no her_relabels) stored no hindsight copies and saw
     the joints observation; continuing-arm runs made before training episodes were cut at 200
-    steps (max_episode_steps unset) trained on the env's 5,000-step episodes."""
+    steps (max_episode_steps unset) trained on the env's 5,000-step episodes. Runs made before
+    issue 37 (no her_arrival_goal) made the hindsight copies that chain arrivals, on the arm's
+    earlier scale: beta 0.15, noise_std 0.03, collisions checked at q_{t+1} only."""
     values = dict(saved)
     env_kwargs = json.loads(saved["env_kwargs"])
+    if "her_arrival_goal" not in saved:
+        values["her_arrival_goal"] = "sent"
+        for name, value in EARLIER_ARM_SCALE.items():
+            env_kwargs.setdefault(name, value)
     if "gradient_steps" not in saved:
         env_kwargs.setdefault("max_goal_distance", 1.0)
     if "her_relabels" not in saved:

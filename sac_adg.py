@@ -64,6 +64,10 @@ class Args:
                                          "taken from poses the arm reached later (Andrychowicz "
                                          "et al. 2017; not in the paper): None: 4 on the arm "
                                          "ids, 0 elsewhere; 0: the paper's replay")
+    her_arrival_goal: str = arg("drawn", "continuing arm: the goal that follows a hindsight "
+                                         "copy's arrival: 'drawn' as the env draws one, or "
+                                         "'sent', the goal the arm was sent to (the copies "
+                                         "before issue 37, which chain arrivals)")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. "
                              "2018; not in the paper)")
     tau: float = arg(0.005, "Polyak rate of the target V nets (not in the paper)")
@@ -132,6 +136,8 @@ def check_args(args):
     if args.her_relabels and args.env_id not in ARM_IDS:
         raise UserError(f"--her-relabels needs a goal the agent can rewrite: an arm id "
                         f"({', '.join(ARM_IDS)}), not {args.env_id}")
+    if args.her_arrival_goal not in ("drawn", "sent"):
+        raise UserError(f"--her-arrival-goal must be drawn or sent, got {args.her_arrival_goal!r}")
     if args.autotune_alpha and not args.alpha > 0:
         raise UserError("--autotune-alpha tunes log alpha, so it needs a starting --alpha > 0")
     if not 0 < args.gamma1_init <= args.gamma2_init < 1:
@@ -395,7 +401,7 @@ def replay_row(obs, action, reward, terminated, next_obs):
     return np.concatenate([obs, action, [reward, terminated], next_obs])
 
 
-def hindsight_rows(segment, arm, relabels, rng, goal_rng):
+def hindsight_rows(segment, arm, relabels, rng, goal_rng, arrival_goal="drawn", sent_goal=None):
     """--her-relabels: `relabels` copies of each transition of a segment (the steps toward one
     goal), each with the goal replaced by a free pose the arm reached at that step or later (the
     'future' strategy of Andrychowicz et al. 2017), its reward and end recomputed by the env's
@@ -407,7 +413,10 @@ def hindsight_rows(segment, arm, relabels, rng, goal_rng):
     take goals drawn as the env draws them from the step's start. After a relabelled arrival in
     continuing mode the next observation carries a goal drawn as the env draws one after an
     arrival (free, at least 4 beta away). Those goals come from goal_rng, a stream of their own,
-    so that the real transitions and the batch indices (rng) are the same with or without them."""
+    so that the real transitions and the batch indices (rng) are the same with or without them.
+    arrival_goal="sent" (--her-arrival-goal) makes the copies before issue 37: goals from any
+    pose reached at t or later, colliding ones too, and an arrival followed by sent_goal, the goal
+    the arm was really sent to (a state the env never emits)."""
     rows = []
     free_until = len(segment)  # segment[:free_until] end at free poses: all but a collision
     if segment[-1][3]:
@@ -415,7 +424,10 @@ def hindsight_rows(segment, arm, relabels, rng, goal_rng):
     for t in range(len(segment)):
         q, action, q_next, collision = segment[t]
         for _copy in range(relabels):
-            if t < free_until:
+            if arrival_goal == "sent":  # the copies before issue 37, colliding goals too
+                later = rng.integers(t, len(segment))
+                new_goal = segment[later][2]
+            elif t < free_until:
                 later = rng.integers(t, free_until)
                 new_goal = segment[later][2]
             else:  # the colliding step: no free pose reached at or after it
@@ -430,7 +442,9 @@ def hindsight_rows(segment, arm, relabels, rng, goal_rng):
                 reward = float(rng.integers(1, 4))
                 terminated = arm.mode == "episodic"
             next_goal = new_goal
-            if reached and not terminated:
+            if reached and not terminated and arrival_goal == "sent":
+                next_goal = sent_goal
+            elif reached and not terminated:
                 # continuing mode: on arrival the env draws the next goal from the arrival pose
                 next_goal = arm.draw_goal(q_next, goal_rng)
             rows.append(replay_row(arm.observe(q, new_goal), action, reward, terminated,
@@ -577,7 +591,8 @@ def train(args):
             else:
                 action = actor.act(state.obs)
             if relabels:
-                pose = env.unwrapped.q  # the pose this step starts from
+                pose = env.unwrapped.q  # the pose and goal this step starts from
+                sent_goal = env.unwrapped.q_goal
             next_obs, reward, terminated, truncated, info = env.step(action)
             row = replay_row(state.obs, action, reward, terminated, next_obs)
             state.replay[state.stored % args.buffer_size] = row
@@ -589,7 +604,8 @@ def train(args):
                 segment_over = terminated or truncated or info["goal_reached"]
                 if segment_over:
                     copies = hindsight_rows(state.segment, env.unwrapped, relabels,
-                                            state.np_rng, state.goal_rng)
+                                            state.np_rng, state.goal_rng,
+                                            args.her_arrival_goal, sent_goal)
                     for copy_row in copies:
                         state.replay[state.stored % args.buffer_size] = copy_row
                         state.stored += 1

@@ -24,6 +24,11 @@ The criteria, each measured per beta on the grid BETAS:
 The chosen beta: of those that meet 1-3, the one whose planner median is nearest 6 steps (the
 smaller beta on a tie); if none meets them all, the table says so and none is chosen.
 
+A beta whose episodic numbers already fail 1 or 2 at every margin plays no continuing episodes.
+Continuing episodes end at the first collision, so one early collision moves a mean of three
+episodes by a third: a first pass with 3 episodes per margin (not committed) picked margins by
+such accidents, and the committed table plays 10.
+
 Also measured: the share of straight-line steps that pass through an obstacle that a check of
 q_{t+1} alone misses (what the swept check, arm_env.ArmEnv.sweep, is for).
 
@@ -135,7 +140,10 @@ def measure(beta, episodic_episodes, continuing_episodes):
                              "quartiles": [float(np.percentile(lengths, 25)),
                                            float(np.percentile(lengths, 75))]}
     row["episodic_by_margin"] = {str(m): v for m, v in by_margin.items()}
-    if continuing_episodes:
+    could_pass = row["straight_success"] <= STRAIGHT_MAX and any(
+        MEDIAN_RANGE[0] <= v["median"] <= MEDIAN_RANGE[1] and v["success"] >= PLANNER_MIN
+        for v in by_margin.values())
+    if continuing_episodes and could_pass:
         cont = make_arm(beta, "continuing")
         cont_seeds = [SCALE_SEED + k for k in range(continuing_episodes)]
         paths = {}
@@ -195,7 +203,8 @@ def table(rows, chosen, command, episodic_episodes, continuing_episodes):
              f"{episodic_episodes} episodic episodes and {continuing_episodes} continuing "
              "episodes of 5,000 steps per beta, seeded from 3,000,000. The planner's margin "
              f"is the best of {', '.join(f'{m:g}' for m in MARGINS)} noise stds by "
-             "continuing paths (its episodic numbers at that margin).", "",
+             "continuing paths (its episodic numbers at that margin; a beta that plays no "
+             "continuing episodes shows the margin of its best episodic success).", "",
              "| beta | noise std | planner median steps [quartiles] | straight line success | "
              "planner success | planner paths per episode (best margin) | paths by margin "
              "| without noise | planner collisions (caused by the noise) | straight line paths "
@@ -231,7 +240,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--betas", type=float, nargs="+", default=list(BETAS))
     parser.add_argument("--episodic-episodes", type=int, default=200)
-    parser.add_argument("--continuing-episodes", type=int, default=3,
+    parser.add_argument("--continuing-episodes", type=int, default=10,
                         help="5,000-step episodes per beta and margin (0: episodic criteria only)")
     parser.add_argument("--out", type=Path, default=HERE / "arm_scale",
                         help="writes OUT.md and OUT.json")
