@@ -86,6 +86,29 @@ ARM_CANDIDATES = {
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }
+# The arm's scale of issue 37 (figures/arm_scale.md: beta with the planner's median path nearest
+# 6 steps, noise 0.2 beta), spelt out so that the search's runs stay what they were once it is the
+# env's default
+SCALE37 = {"observation": "workspace", "beta": 0.8, "noise_std": 0.16}
+
+
+def scale37(**more):
+    """--env-kwargs of the issue 37 scale, with more env arguments."""
+    return ["--env-kwargs", json.dumps({**SCALE37, **more})]
+
+
+# Candidates of the learner search on that scale (issue 37, figures/arm_search37.md): today's
+# learner with the hindsight fix, and the open values that set the entropy horizon (alpha) and
+# the price of a collision (the penalty); on the continuing arm also whole 5,000-step training
+# episodes, the 200-step cut's ablation
+ARM37_CANDIDATES = {
+    "fix": scale37(),
+    "fix_a001": [*scale37(), "--alpha", "0.001"],
+    "fix_auto": [*scale37(), "--autotune-alpha"],
+    "fix_pen3": scale37(collision_penalty=3.0),
+}
+ARM37_CONTINUING = {**ARM37_CANDIDATES,
+                    "fix_nocut": [*scale37(), "--max-episode-steps", "5000"]}
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
 # grids left.
@@ -154,6 +177,17 @@ GRIDS = {
                                   # (wsher_t200's own flag comes later and wins)
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000", "--max-episode-steps", "5000"]),
+    # the learner search on the issue 37 scale (figures/arm_search37.py tabulates it): main
+    # settings 0.98 (episodic) and 0.75 (continuing) for every candidate; 0.5 and 0.9 for the
+    # candidate chosen there
+    "search37_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                                  gammas=["0.98", "0.5"], variants=ARM37_CANDIDATES,
+                                  args=["--eval-every", "25000", "--eval-episodes", "50"]),
+    "search37_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                    total_steps=300_000, gammas=["0.75", "0.9"],
+                                    variants=ARM37_CONTINUING,
+                                    args=["--eval-every", "25000", "--eval-episodes", "10",
+                                          "--eval-max-steps", "5000"]),
 }
 SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games

@@ -924,6 +924,42 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
     assert arrivals["real"] >= 15 and arrivals["relabelled"] >= 100, arrivals
 
 
+def test_sent_arrival_goal_makes_the_copies_before_issue_37():
+    """--her-arrival-goal sent: goals from any later pose (a colliding one too) and an arrival
+    followed by the goal the arm was sent to, as the copies of the committed runs before."""
+    env, segment, goal = walk("continuing", [[0.3, 1.0]] * 40)
+    n_obs = env.observation_space.shape[0]
+    copies = sac_adg.hindsight_rows(segment, env, 3, np.random.default_rng(0),
+                                    np.random.default_rng(1), "sent", goal)
+    rng = np.random.default_rng(0)
+    for index, row in enumerate(copies):
+        t = index // 3
+        pose, _action, pose_next, collision = segment[t]
+        later = rng.integers(t, len(segment))
+        new_goal = segment[later][2]
+        reached = env.reaches(pose_next, new_goal)
+        if not collision and reached:
+            rng.integers(1, 4)  # the goal reward's draw
+        obs, _act, _reward, _terminated, next_obs = split_row(row, n_obs)
+        assert np.allclose(obs, env.observe(pose, new_goal), atol=1e-6)
+        next_goal = new_goal
+        if reached and not collision:
+            next_goal = goal
+        assert np.allclose(next_obs, env.observe(pose_next, next_goal), atol=1e-5)
+
+
+def test_runs_made_before_issue_37_are_stated_with_their_copies_and_scale():
+    today = vars(sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"]))
+    assert run_folder.sac_args_as_today(today) == today
+    before = {k: v for k, v in today.items() if k != "her_arrival_goal"}
+    stated = run_folder.sac_args_as_today(before)
+    assert stated["her_arrival_goal"] == "sent"
+    assert json.loads(stated["env_kwargs"]) == {"beta": 0.15, "noise_std": 0.03,
+                                                "swept_check": False}
+    kept = run_folder.sac_args_as_today({**before, "env_kwargs": '{"beta": 0.5}'})
+    assert json.loads(kept["env_kwargs"])["beta"] == 0.5  # what a run spelt out stays
+
+
 def test_her_run_stores_the_copies_and_the_papers_replay_none(tmp_path):
     tiny_sac(tmp_path / "her", her_relabels=2)
     tiny_sac(tmp_path / "plain", her_relabels=0)
