@@ -1,0 +1,245 @@
+"""The learner search on the arm's issue 37 scale: its table, its goals and its curves.
+
+    python figures/arm_search37.py [--data figures/data] [--out figures]
+
+Reads the committed runs of `grid.py search37_arm_episodic` and `search37_arm_continuing`
+(figures/data/search37_arm_*/, one folder per candidate, gamma and seed) and the reference
+controllers' rows on the same evaluation episodes (figures/references.py). Writes
+`arm_search37.md` and `fig_arm_search37.png`. A run's score at an evaluation is its greedy
+success ratio (episodic) or paths per 5,000-step episode (continuing); its eval score is the mean
+of its evaluations in the last 20% of its steps; core-minutes are evals.csv's train_cpu_s.
+
+The goals of issue 37 (item 3), fixed before the search ran, checked per candidate:
+* continuing: the best fixed gamma's eval score >= 25% of the planner's on the same episodes,
+  and gamma = 0.75 at least 10x the straight line on both seeds;
+* episodic: the best >= 0.85 success, and gamma = 0.5 above the straight line;
+* every seed takes off (arm_search.took_off) in the first third of its budget;
+* within 60 core-minutes of training per run, at most 1.5x today's cost per env step (today's
+  learner: the issue 25 search's runs of today's defaults, wsher (episodic) and wsher_t200
+  (continuing) at gamma 0.98, on the same kind of machine).
+"""
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import arm_search  # noqa: E402  (this folder: loading runs, took_off, at_minutes)
+import grid  # noqa: E402
+from logs import reference_scores  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+TASKS = {"search37_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm"),
+         "search37_arm_continuing": ("paths", "paths per episode (greedy)", "continuing arm")}
+# today's learner on the earlier scale: its runs' CPU per env step is 1x
+TODAY = {"search37_arm_episodic": ("search_arm_episodic", ("wsher", "0.98")),
+         "search37_arm_continuing": ("search_arm_continuing", ("wsher_t200", "0.98"))}
+MARKS = (15, 60)
+PLANNER_SHARE = 0.25  # continuing: the best fixed gamma's share of the planner's paths
+STRAIGHT_TIMES = 10.0  # continuing: gamma 0.75 against the straight line
+EPISODIC_BEST = 0.85
+MAX_MINUTES = 60.0
+MAX_COST = 1.5
+
+
+def band_share(score, floor, ceiling):
+    """Where a score lies between the floor (0) and the ceiling (1)."""
+    if floor is None or ceiling is None or ceiling <= floor:
+        return None
+    return (score - floor) / (ceiling - floor)
+
+
+def today_cost(data, task):
+    """Training CPU seconds per env step of today's learner's runs on the earlier scale."""
+    folder, key = TODAY[task]
+    runs = arm_search.load(data / folder, TASKS[task][0]).get(key, {})
+    costs = [arm_search.cost_per_step(evals) for evals in runs.values()]
+    if not costs:
+        return None
+    return float(np.mean(costs))
+
+
+def run_rows(task, runs, refs, finished, base_cost):
+    """The table's rows, and per (candidate, gamma, seed) the numbers the goals read."""
+    budget = grid.GRIDS[task]["total_steps"]
+    lines = [f"### {TASKS[task][2]} ({TASKS[task][1]})", "",
+             "| candidate | γ | seed | at 15 core-min | at 60 core-min | last (steps, core-min) "
+             "| eval score | share of the floor-to-ceiling band | took off (step, core-min) "
+             "| CPU per step vs today's |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    numbers = {}
+    order = list(grid.GRIDS[task]["variants"])
+    for key in sorted(runs, key=lambda k: (order.index(k[0]), k[1])):
+        candidate, gamma = key
+        for seed, evals in sorted(runs[key].items()):
+            step, minutes, score = evals[-1]
+            done = (candidate, gamma, seed) in finished
+            floor = refs["straight_line"].get(seed)
+            ceiling = refs["grid_planner"].get(seed)
+            eval_score = arm_search.last_fifth(evals)
+            share = band_share(eval_score, floor, ceiling)
+            off = arm_search.took_off(evals, floor)
+            off_text = "not yet"
+            if off:
+                off_text = f"{off[0]:,}, {off[1]:.0f}"
+            cost = "–"
+            if base_cost:
+                cost = f"{arm_search.cost_per_step(evals) / base_cost:.2f}×"
+            stopped = ""
+            if not done:
+                stopped = ", running"
+            share_text = "–"
+            if share is not None:
+                share_text = f"{100 * share:.1f}%"
+            lines.append(f"| {candidate} | {gamma} | {seed} | "
+                         f"{arm_search.fmt(arm_search.at_minutes(evals, MARKS[0], done))} | "
+                         f"{arm_search.fmt(arm_search.at_minutes(evals, MARKS[1], done))} | "
+                         f"{score:.2f} ({step:,}{stopped}, {minutes:.0f}) | {eval_score:.2f} | "
+                         f"{share_text} | {off_text} | {cost} |")
+            numbers[candidate, gamma, seed] = {
+                "score": eval_score, "floor": floor, "ceiling": ceiling, "done": done,
+                "took_off_early": bool(off) and off[0] <= budget / 3,
+                "minutes": minutes,
+                "cost": None if not base_cost else arm_search.cost_per_step(evals) / base_cost}
+    for controller, label in (("straight_line", "straight line (floor)"),
+                              ("grid_planner", "grid planner (ceiling)")):
+        for seed, score in sorted(refs[controller].items()):
+            lines.append(f"| {label} | – | {seed} | | | | {score:.2f} | | | |")
+    return lines, numbers
+
+
+def verdict(ok):
+    if ok is None:
+        return "–"
+    return "yes" if ok else "no"
+
+
+def goals(numbers):
+    """{candidate: {goal: True / False / None (not all runs there yet)}}."""
+    episodic = numbers["search37_arm_episodic"]
+    continuing = numbers["search37_arm_continuing"]
+    candidates = list(dict.fromkeys([k[0] for k in (*episodic, *continuing)]))
+    table = {}
+    for candidate in candidates:
+        mine = {task: {k: v for k, v in numbers[task].items() if k[0] == candidate}
+                for task in numbers}
+        row = {}
+        cont = mine["search37_arm_continuing"]
+        epi = mine["search37_arm_episodic"]
+        by_gamma = {}
+        for (_, gamma, _seed), n in cont.items():
+            by_gamma.setdefault(gamma, []).append(n)
+        best = None
+        if by_gamma:
+            best = max(by_gamma.values(), key=lambda ns: np.mean([n["score"] for n in ns]))
+        row["continuing: best fixed γ ≥ 25% of the planner"] = None
+        if best and all(n["ceiling"] for n in best):
+            row["continuing: best fixed γ ≥ 25% of the planner"] = (
+                np.mean([n["score"] for n in best]) >= PLANNER_SHARE
+                * np.mean([n["ceiling"] for n in best]))
+        at_075 = by_gamma.get("0.75", [])
+        row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = None
+        if len(at_075) >= 2 and all(n["floor"] is not None for n in at_075):
+            row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = all(
+                n["score"] >= STRAIGHT_TIMES * n["floor"] for n in at_075)
+        epi_by_gamma = {}
+        for (_, gamma, _seed), n in epi.items():
+            epi_by_gamma.setdefault(gamma, []).append(n)
+        row["episodic: best ≥ 0.85"] = None
+        if epi_by_gamma:
+            row["episodic: best ≥ 0.85"] = max(
+                np.mean([n["score"] for n in ns]) for ns in epi_by_gamma.values()) >= EPISODIC_BEST
+        at_05 = epi_by_gamma.get("0.5", [])
+        row["episodic: γ = 0.5 above the straight line"] = None
+        if at_05 and all(n["floor"] is not None for n in at_05):
+            row["episodic: γ = 0.5 above the straight line"] = all(
+                n["score"] > n["floor"] for n in at_05)
+        every = [*cont.values(), *epi.values()]
+        row["every seed took off in its first third"] = None
+        row["≤ 60 core-min, ≤ 1.5× today's cost per step"] = None
+        if every:
+            row["every seed took off in its first third"] = all(n["took_off_early"]
+                                                                 for n in every)
+            costs = [n["cost"] for n in every if n["cost"] is not None]
+            row["≤ 60 core-min, ≤ 1.5× today's cost per step"] = (
+                all(n["minutes"] <= MAX_MINUTES * 1.05 for n in every)
+                and bool(costs) and max(costs) <= MAX_COST)
+        table[candidate] = row
+    return table
+
+
+def figure(data, out):
+    """Greedy score against core-minutes of training, a column per task."""
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(12, 4.8), squeeze=False)
+    for column, (task, (measure, ylabel, title)) in enumerate(TASKS.items()):
+        runs, refs = data[task]
+        ax = axes[0][column]
+        colours = dict(zip(runs, plt.get_cmap("tab10").colors * 2))
+        for (candidate, gamma), by_seed in runs.items():
+            for seed, evals in sorted(by_seed.items()):
+                ax.plot([e[1] for e in evals], [e[2] for e in evals],
+                        color=colours[candidate, gamma], linestyle=("-", "--", ":")[(seed - 1) % 3],
+                        marker=".", label=f"{candidate} γ {gamma} s{seed}")
+        for controller, style in (("straight_line", ":"), ("grid_planner", "--")):
+            if refs[controller]:
+                ax.axhline(np.mean(list(refs[controller].values())), color="k", linestyle=style,
+                           linewidth=1, label=controller.replace("_", " ") + " (mean of seeds)")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("core-minutes of training")
+        ax.set_ylabel(ylabel)
+        if measure == "paths":
+            ax.set_yscale("symlog", linthresh=1)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6, ncol=2)
+        else:
+            ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
+    fig.suptitle("Learner search on the issue 37 scale: greedy evaluations against training CPU "
+                 "(line style: seed)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="the committed logs")
+    parser.add_argument("--out", type=Path, default=HERE, help="where the table and figure go")
+    options = parser.parse_args(argv)
+    lines = ["# The learner search on the issue 37 scale", "",
+             "Made by `python figures/arm_search37.py` from `figures/data/search37_arm_*` "
+             "(the goals and the reading are in its docstring; the candidates' flags in "
+             "`figures/grid.py`, ARM37_CANDIDATES). The reference rows play the same "
+             "evaluation episodes (figures/references.py). \"running\": the run had not "
+             "finished its budget when its logs were collected.", "",
+             "![The search's curves](fig_arm_search37.png)", ""]
+    data = {}
+    numbers = {}
+    for task, (measure, _, _) in TASKS.items():
+        runs = arm_search.load(options.data / task, measure)
+        refs = reference_scores(options.data / task, measure)
+        finished = arm_search.finished_runs(options.data / task)
+        rows, numbers[task] = run_rows(task, runs, refs, finished,
+                                       today_cost(options.data, task))
+        data[task] = (runs, refs)
+        lines += rows + [""]
+    table = goals(numbers)
+    if table:
+        names = list(next(iter(table.values())))
+        lines += ["### The goals, per candidate (– where its runs are not all there)", "",
+                  "| candidate | " + " | ".join(names) + " |",
+                  "|---|" + "---|" * len(names)]
+        for candidate, row in table.items():
+            lines.append(f"| {candidate} | "
+                         + " | ".join(verdict(row[name]) for name in names) + " |")
+        lines.append("")
+    (options.out / "arm_search37.md").write_text("\n".join(lines))
+    figure(data, options.out / "fig_arm_search37.png")
+    print(f"arm search 37: {options.out / 'arm_search37.md'}, "
+          f"{options.out / 'fig_arm_search37.png'}")
+
+
+if __name__ == "__main__":
+    main()
