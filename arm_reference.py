@@ -44,8 +44,12 @@ import sac_adg
 # at 0.05) and some goals' nearest nodes all collide; 0.025 (margin 6) was no better for 4x the
 # grid-building time and 5-8x the evaluation time.
 CELL = 0.05  # rad: grid spacing about this (2 pi / 126 = 0.0499 for [-pi, pi])
-MARGIN_NOISE_STDS = 5.0  # the margin kept clear of obstacles, in noise stds (rounded to cells):
-# 3 cells (0.15 rad) at noise_std 0.03, the measured best above
+# The margin kept clear of obstacles: 3 noise stds of the env, and at least 3 cells. Measured
+# best on both scales: 3 cells at noise_std 0.03 (above), and 3 stds (10 cells) at beta 0.8,
+# noise_std 0.16, where 5 and 7 stds completed 285 and 122 paths against 312
+# (figures/arm_scale.md)
+MARGIN_NOISE_STDS = 3.0
+MIN_MARGIN = 3  # cells
 MARGIN_COST = 10.0  # cost factor per cell of depth into the margin: passable when no other way
 LOOKAHEAD = 1.5  # in units of beta: how far along the path the follower aims
 REPLAN_DISTANCE = 2.0  # in cells: farther than this from the path, plan anew (not tuned), or
@@ -98,7 +102,8 @@ class GridPlanner:
     path point `lookahead * beta` further along: `a = clip((target - q) / beta, -1, 1)`. The
     path is kept for its goal (a new goal plans a new one) and replanned from q when the noise
     has pushed the arm more than `REPLAN_DISTANCE` cells (or half a step, if more) away from it.
-    The margin defaults to MARGIN_NOISE_STDS noise stds of the env, in cells.
+    The margin defaults to MARGIN_NOISE_STDS noise stds of the env, in cells, at least
+    MIN_MARGIN cells.
     """
 
     def __init__(self, env, cell=CELL, margin=None, margin_cost=MARGIN_COST,
@@ -113,8 +118,8 @@ class GridPlanner:
         self.nodes = np.linspace(-math.pi, math.pi, self.n)
         self.spacing = self.nodes[1] - self.nodes[0]
         self.lookahead = lookahead * self.beta
-        if margin is None:  # MARGIN_NOISE_STDS noise stds, in cells
-            margin = max(1, round(MARGIN_NOISE_STDS * arm.noise_std / self.spacing))
+        if margin is None:  # MARGIN_NOISE_STDS noise stds in cells, at least MIN_MARGIN
+            margin = max(MIN_MARGIN, round(MARGIN_NOISE_STDS * arm.noise_std / self.spacing))
         self.margin = margin
         # how far the arm may stray from the path before a replan, and how far ahead along the
         # path its nearest point is looked for: a few cells, or more where steps are long

@@ -1,7 +1,11 @@
 """The arm's scale (step size beta, noise) chosen by the reference controllers alone (issue 37).
 
-    python figures/arm_scale.py                 # writes figures/arm_scale.md and arm_scale.json
+    python figures/arm_scale.py --out figures/data/arm_scale/all     # writes all.json and all.md
     python figures/arm_scale.py --betas 0.5 0.6 --continuing-episodes 2 --out /tmp/scale
+    python figures/arm_scale.py --from-json figures/data/arm_scale/*.json --out figures/arm_scale
+
+The committed table, figures/arm_scale.md, was measured in two processes (betas 0.3-0.8 and
+0.9-1.0, one per core) whose rows are figures/data/arm_scale/*.json, and written by --from-json.
 
 The paper gives no beta, noise, obstacles or goal distances. The criteria below were written
 before any learner ran on a new scale, and they read only the two reference controllers of
@@ -245,8 +249,8 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=HERE / "arm_scale",
                         help="writes OUT.md and OUT.json")
     parser.add_argument("--from-json", type=Path, nargs="+", metavar="JSON",
-                        help="measure nothing: write OUT.md from the rows of these OUT.json "
-                             "files (runs of this script over parts of the betas)")
+                        help="measure nothing: write OUT.md alone from the rows of these "
+                             "OUT.json files (runs of this script over parts of the betas)")
     options = parser.parse_args(argv)
     if options.from_json:
         rows = []
@@ -272,7 +276,11 @@ def main(argv=None):
 def write(rows, out, episodic_episodes, continuing_episodes, argv):
     """OUT.md: the table of rows and the chosen beta."""
     command = "python figures/arm_scale.py " + " ".join(argv or sys.argv[1:])
-    text = table(rows, choose(rows), command.strip(), episodic_episodes, continuing_episodes)
+    command = command.strip()
+    if "--from-json" in command:
+        command = ("python figures/arm_scale.py --betas ... --out PART` over parts of the betas "
+                   "(one process per core), then `" + command)
+    text = table(rows, choose(rows), command, episodic_episodes, continuing_episodes)
     out.with_suffix(".md").write_text(text)
     print(f"wrote {out.with_suffix('.md')}")
 
