@@ -47,12 +47,13 @@ class ArmEnv(gym.Env):
     joint space. Each step the joints change by `beta * action` plus Gaussian noise (the paper's
     first uncertainty). Reaching the goal configuration pays a reward drawn uniformly from
     {1, 2, 3} (the paper's second uncertainty); touching an obstacle is penalised and ends the
-    episode. Collisions are pymunk's answer for the configuration q_{t+1}: each link is a kinematic
-    body with a `pymunk.Segment` shape placed from q, the space is reindexed for that body and
+    episode. Collisions are pymunk's answers: each link is a kinematic body with a
+    `pymunk.Segment` shape placed from q, the space is reindexed for that body and
     `Space.shape_query` is asked whether the link touches a static obstacle. Links never collide
-    with each other (one shape-filter group): self-collision is not modelled. The check is made at
-    q_{t+1} only, as in the paper's MDP; steps are small next to the obstacles (<= ~0.2 rad) so a
-    link cannot jump over one.
+    with each other (one shape-filter group): self-collision is not modelled. The check covers
+    the links' whole motion from q_t to q_{t+1} (`swept_check`, `sweep`), and the arm stops at
+    the first pose that touches; the paper's MDP checks q_{t+1} alone, which long steps can
+    jump through an obstacle past (`swept_check=False`).
 
     Two modes, one class (the paper's two settings):
     * `mode="episodic"`: the episode terminates when the goal is reached.
@@ -145,6 +146,11 @@ class ArmEnv(gym.Env):
       rad it removes the fold (|q2| >= 1.81), where the forearm lies over the upper arm and no
       shoulder angle touches an obstacle (links do not collide with each other). Not in the
       paper; figures/arm_probe.py measures what it changes.
+    * `swept_check=True`: collisions anywhere along a step's motion (`sweep`: one thickened
+      pymunk segment query per link, then sub-steps of at most a link's thickness where that
+      finds something); the arm stops where it first touches. A departure from section 5.2,
+      whose MDP checks q_{t+1} only: `swept_check=False`. At beta = 0.8, 13.8% of straight-line
+      steps pass through an obstacle that q_{t+1} alone misses (figures/arm_scale.md).
     * `render_mode=None`: or "rgb_array" (links, obstacles and the goal pose in a 400x400 image).
 
     ## Info
@@ -352,7 +358,8 @@ class ArmEnv(gym.Env):
         self.np_random, or from rng if given. Moves the pymunk links (callers put them back)."""
         if rng is None:
             rng = self.np_random
-        n, limits = self.n_links, self.joint_limits
+        n = self.n_links
+        limits = self.joint_limits
         shell = away_from is not None and self.max_goal_distance < math.inf
         if shell:  # sample the shell itself: far fewer rejections than drawing from the whole box
             lo, hi = self.min_goal_distance ** n, self.max_goal_distance ** n
@@ -381,6 +388,8 @@ class ArmEnv(gym.Env):
         from q, within max_goal_distance), from the generator rng, not the env's own: what the
         continuing env would give after an arrival at q, for hindsight copies (sac_adg.py). The
         env's state and its random numbers are unchanged."""
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy Generator (not the env's own), got {rng!r}")
         q = self._as_config(q, "q")
         goal = self._sample_free(away_from=q, rng=rng)
         self._place(self._q)

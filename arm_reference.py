@@ -52,8 +52,10 @@ MARGIN_NOISE_STDS = 3.0
 MIN_MARGIN = 3  # cells
 MARGIN_COST = 10.0  # cost factor per cell of depth into the margin: passable when no other way
 LOOKAHEAD = 1.5  # in units of beta: how far along the path the follower aims
-REPLAN_DISTANCE = 2.0  # in cells: farther than this from the path, plan anew (not tuned), or
-REPLAN_BETAS = 0.5  # half a step, if that is farther: long noisy steps leave the path by more
+# Farther than this from the path, plan anew: 2 cells (not tuned), or half a step where that is
+# farther (long noisy steps leave the path by more than 2 cells without being lost)
+REPLAN_DISTANCE = 2.0  # cells
+REPLAN_BETAS = 0.5  # steps (beta)
 
 
 def joint_angles(obs, n_links):
@@ -118,8 +120,8 @@ class GridPlanner:
         self.nodes = np.linspace(-math.pi, math.pi, self.n)
         self.spacing = self.nodes[1] - self.nodes[0]
         self.lookahead = lookahead * self.beta
-        if margin is None:  # MARGIN_NOISE_STDS noise stds in cells, at least MIN_MARGIN
-            margin = max(MIN_MARGIN, round(MARGIN_NOISE_STDS * arm.noise_std / self.spacing))
+        if margin is None:
+            margin = margin_cells(arm.noise_std, MARGIN_NOISE_STDS, cell)
         self.margin = margin
         # how far the arm may stray from the path before a replan, and how far ahead along the
         # path its nearest point is looked for: a few cells, or more where steps are long
@@ -260,8 +262,18 @@ class GridPlanner:
 # 8-connected moves (row step, column step, length in cells)
 NEIGHBOURS = tuple((di, dj, math.hypot(di, dj))
                    for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj)
-WINDOW = 12  # path points searched ahead of the last nearest one (~0.6 rad of path), or
-WINDOW_BETAS = 3.0  # three steps' worth, if that is more
+# How far ahead of the last nearest path point the next one is looked for: 12 points (~0.6 rad
+# of path), or three steps' worth where that is more (a long step can pass 12 points)
+WINDOW = 12  # path points
+WINDOW_BETAS = 3.0  # steps (beta)
+
+
+def margin_cells(noise_std, noise_stds, cell=CELL):
+    """A safety margin of noise_stds noise stds in grid cells (of the spacing a planner with this
+    cell size has), at least MIN_MARGIN cells."""
+    n = math.ceil(2.0 * math.pi / cell) + 1
+    spacing = 2.0 * math.pi / (n - 1)
+    return max(MIN_MARGIN, round(noise_stds * noise_std / spacing))
 
 
 def dilate(mask, cells):

@@ -331,7 +331,8 @@ def run_main(train, parse_args, agent, argv=None):
         sys.exit(130)
 
 
-# the arm's scale before issue 37 (arm_env.ArmEnv's defaults then)
+# the arm's scale of the runs made before issue 37: the env's beta and noise_std defaults of then,
+# collisions checked at q_{t+1} only
 EARLIER_ARM_SCALE = {"beta": 0.15, "noise_std": 0.03, "swept_check": False}
 
 
@@ -346,8 +347,10 @@ def sac_args_as_today(saved):
     earlier scale: beta 0.15, noise_std 0.03, collisions checked at q_{t+1} only."""
     values = dict(saved)
     env_kwargs = json.loads(saved["env_kwargs"])
+    arm = saved["env_id"] in ("PlanarArm-v0", "PlanarArmContinuing-v0")
     if "her_arrival_goal" not in saved:
         values["her_arrival_goal"] = "sent"
+    if "her_arrival_goal" not in saved and arm:
         for name, value in EARLIER_ARM_SCALE.items():
             env_kwargs.setdefault(name, value)
     if "gradient_steps" not in saved:

@@ -64,10 +64,12 @@ class Args:
                                          "taken from poses the arm reached later (Andrychowicz "
                                          "et al. 2017; not in the paper): None: 4 on the arm "
                                          "ids, 0 elsewhere; 0: the paper's replay")
-    her_arrival_goal: str = arg("drawn", "continuing arm: the goal that follows a hindsight "
-                                         "copy's arrival: 'drawn' as the env draws one, or "
-                                         "'sent', the goal the arm was sent to (the copies "
-                                         "before issue 37, which chain arrivals)")
+    her_arrival_goal: str = arg("drawn", "hindsight copies: 'drawn' (goals from free poses; on "
+                                         "the continuing arm an arrival is followed by a goal "
+                                         "drawn as the env draws one) or 'sent' (the copies "
+                                         "before issue 37: colliding poses may be goals, and "
+                                         "an arrival is followed by the goal the arm was sent "
+                                         "to, which chains arrivals)")
     twin_q: bool = arg(True, "two Q nets per discount, their minimum used (Haarnoja et al. "
                              "2018; not in the paper)")
     tau: float = arg(0.005, "Polyak rate of the target V nets (not in the paper)")
@@ -408,15 +410,19 @@ def hindsight_rows(segment, arm, relabels, rng, goal_rng, arrival_goal="drawn", 
     own rules (Rewards): -collision_penalty and an end on a collision, a goal reward drawn from
     {1, 2, 3} on reaching the new goal (an end in episodic mode), 0 otherwise.
 
-    Every copy is a transition the env could make. A colliding pose is never a goal (the env
-    draws free goals), so the copies of a colliding last step, which has no free pose after it,
-    take goals drawn as the env draws them from the step's start. After a relabelled arrival in
-    continuing mode the next observation carries a goal drawn as the env draws one after an
-    arrival (free, at least 4 beta away). Those goals come from goal_rng, a stream of their own,
-    so that the real transitions and the batch indices (rng) are the same with or without them.
+    The copies follow the env's rules for what a step leads to. A colliding pose is never a goal
+    (the env draws free goals), so the copies of a colliding last step, which has no free pose
+    after it, take goals drawn as the env draws them from the step's start. After a relabelled
+    arrival in continuing mode the next observation carries a goal drawn as the env draws one
+    after an arrival (free, at least 4 beta away). Those goals come from goal_rng, a stream of
+    their own, so that rng's draws do not depend on how many tries a goal took. (A copy may
+    still start within beta of its goal, as 'future' relabelling does: a state the env, which
+    draws goals at least 4 beta away, never emits, and from which the step may move away.)
     arrival_goal="sent" (--her-arrival-goal) makes the copies before issue 37: goals from any
-    pose reached at t or later, colliding ones too, and an arrival followed by sent_goal, the goal
-    the arm was really sent to (a state the env never emits)."""
+    pose reached at t or later, colliding ones too, and in continuing mode an arrival followed
+    by sent_goal, the goal the arm was really sent to (a state the env never emits)."""
+    if arrival_goal == "sent" and sent_goal is None:
+        raise ValueError("arrival_goal='sent' needs the sent_goal the arm was sent to")
     rows = []
     free_until = len(segment)  # segment[:free_until] end at free poses: all but a collision
     if segment[-1][3]:
@@ -442,8 +448,8 @@ def hindsight_rows(segment, arm, relabels, rng, goal_rng, arrival_goal="drawn", 
                 reward = float(rng.integers(1, 4))
                 terminated = arm.mode == "episodic"
             next_goal = new_goal
-            if reached and not terminated and arrival_goal == "sent":
-                next_goal = sent_goal
+            if reached and arm.mode == "continuing" and arrival_goal == "sent":
+                next_goal = sent_goal  # also after a collision (masked in Eq. 20's target)
             elif reached and not terminated:
                 # continuing mode: on arrival the env draws the next goal from the arrival pose
                 next_goal = arm.draw_goal(q_next, goal_rng)

@@ -76,7 +76,7 @@ def make_arm(beta, mode, noise=True, swept=True, max_steps=None):
 def planner_for(env, margin_stds):
     """A grid planner keeping margin_stds noise stds (of the noisy env at this beta) clear."""
     noise_std = NOISE_IN_BETAS * env.beta
-    cells = max(1, round(margin_stds * noise_std / arm_reference.CELL))
+    cells = arm_reference.margin_cells(noise_std, margin_stds)
     return arm_reference.GridPlanner(env, margin=cells)
 
 
@@ -216,8 +216,8 @@ def table(rows, chosen, command, episodic_episodes, continuing_episodes):
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         checks = verdicts(r)
-        met = ", ".join(f"{k}: {'yes' if v else ('–' if v is None else 'no')}"
-                        for k, v in checks.items())
+        words = {True: "yes", False: "no", None: "–"}
+        met = ", ".join(f"{k}: {words[v]}" for k, v in checks.items())
         cont = ["–"] * 5
         if "planner_paths" in r:
             by_margin = " / ".join(f"{float(m):g}σ {v:.0f}"
@@ -235,8 +235,9 @@ def table(rows, chosen, command, episodic_episodes, continuing_episodes):
     if chosen is None:
         lines.append("**No beta meets criteria 1-3**: none is chosen.")
     else:
-        lines.append(f"**Chosen: beta = {chosen['beta']:g}, noise std = {chosen['noise_std']:.3g}** "
-                     f"(planner median {chosen['planner_median']:g} steps).")
+        lines.append(f"**Chosen: beta = {chosen['beta']:g}, noise std = "
+                     f"{chosen['noise_std']:.3g}** (planner median "
+                     f"{chosen['planner_median']:g} steps).")
     return "\n".join(lines) + "\n"
 
 

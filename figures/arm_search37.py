@@ -99,11 +99,13 @@ def run_rows(task, runs, refs, finished, base_cost):
                          f"{arm_search.fmt(arm_search.at_minutes(evals, MARKS[1], done))} | "
                          f"{score:.2f} ({step:,}{stopped}, {minutes:.0f}) | {eval_score:.2f} | "
                          f"{share_text} | {off_text} | {cost} |")
+            relative_cost = None
+            if base_cost:
+                relative_cost = arm_search.cost_per_step(evals) / base_cost
             numbers[candidate, gamma, seed] = {
                 "score": eval_score, "floor": floor, "ceiling": ceiling, "done": done,
                 "took_off_early": bool(off) and off[0] <= budget / 3,
-                "minutes": minutes,
-                "cost": None if not base_cost else arm_search.cost_per_step(evals) / base_cost}
+                "minutes": minutes, "cost": relative_cost}
     for controller, label in (("straight_line", "straight line (floor)"),
                               ("grid_planner", "grid planner (ceiling)")):
         for seed, score in sorted(refs[controller].items()):
@@ -114,11 +116,16 @@ def run_rows(task, runs, refs, finished, base_cost):
 def verdict(ok):
     if ok is None:
         return "–"
-    return "yes" if ok else "no"
+    if ok:
+        return "yes"
+    return "no"
 
 
 def goals(numbers):
-    """{candidate: {goal: True / False / None (not all runs there yet)}}."""
+    """{candidate: {goal: True / False / None (not all its runs there and finished yet)}}.
+    Only finished runs count."""
+    numbers = {task: {k: n for k, n in runs.items() if n["done"]}
+               for task, runs in numbers.items()}
     episodic = numbers["search37_arm_episodic"]
     continuing = numbers["search37_arm_continuing"]
     candidates = list(dict.fromkeys([k[0] for k in (*episodic, *continuing)]))
@@ -142,7 +149,8 @@ def goals(numbers):
                 * np.mean([n["ceiling"] for n in best]))
         at_075 = by_gamma.get("0.75", [])
         row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = None
-        if len(at_075) >= 2 and all(n["floor"] is not None for n in at_075):
+        # a floor of 0 paths would make any score 10x it: the floor must have completed some
+        if len(at_075) >= 2 and all(n["floor"] for n in at_075):
             row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = all(
                 n["score"] >= STRAIGHT_TIMES * n["floor"] for n in at_075)
         epi_by_gamma = {}
@@ -165,7 +173,7 @@ def goals(numbers):
                                                                  for n in every)
             costs = [n["cost"] for n in every if n["cost"] is not None]
             row["≤ 60 core-min, ≤ 1.5× today's cost per step"] = (
-                all(n["minutes"] <= MAX_MINUTES * 1.05 for n in every)
+                all(n["minutes"] <= MAX_MINUTES for n in every)
                 and bool(costs) and max(costs) <= MAX_COST)
         table[candidate] = row
     return table

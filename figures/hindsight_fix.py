@@ -65,10 +65,10 @@ def main():
              "| probe at (steps) | mean V | mean discounted return | V − return |",
              "|---|---|---|---|---|---|---|---|"]
     for seed in SEEDS:
-        runs = {"before (sent goal)": (BEFORE / f"PlanarArmContinuing-v0__fixed0.98__wsher_t200__s{seed}",
-                                       before_probe, f"PlanarArmContinuing-v0__fixed0.98__wsher_t200__s{seed}"),
-                "after (drawn goal)": (AFTER / f"PlanarArmContinuing-v0__fixed0.98__fix__s{seed}",
-                                       after_probe, f"after__s{seed}")}
+        before_name = f"PlanarArmContinuing-v0__fixed0.98__wsher_t200__s{seed}"
+        after_folder = AFTER / f"PlanarArmContinuing-v0__fixed0.98__fix__s{seed}"
+        runs = {"before (sent goal)": (BEFORE / before_name, before_probe, before_name),
+                "after (drawn goal)": (after_folder, after_probe, f"after__s{seed}")}
         for kind, (run, probe, name) in runs.items():
             evals = evaluations(run)
             curve = ", ".join(f"{paths:.1f}" for step, paths in evals.items() if step <= BUDGET)

@@ -510,15 +510,18 @@ def penetration(env, q):
     return depth
 
 
-@pytest.mark.parametrize("beta", [0.15, 0.6])
-def test_swept_check_finds_every_pass_through_a_25_times_finer_sweep_finds(beta):
-    env = arm_env.ArmEnv(beta=beta)
+@pytest.mark.parametrize("beta,n_links", [(0.15, 2), (0.6, 2), (0.8, 2), (0.8, 3)])
+def test_swept_check_finds_every_pass_through_a_25_times_finer_sweep_finds(beta, n_links):
+    env = arm_env.ArmEnv(beta=beta, n_links=n_links)
     rng = np.random.default_rng(0)
     caught = 0
     passed_unseen_at_the_end_pose = 0
-    for _ in range(1500):
+    motions = 400
+    if beta < 0.3:  # short steps seldom touch anything: more of them
+        motions = 1500
+    for _ in range(motions):
         q_from = env._sample_free()
-        step = beta * rng.uniform(-1, 1, 2) + 0.2 * beta * rng.standard_normal(2)
+        step = beta * rng.uniform(-1, 1, n_links) + 0.2 * beta * rng.standard_normal(n_links)
         q_to = np.clip(np.array(q_from) + step, -np.pi, np.pi)
         stop = env.sweep(q_from, q_to)
         bound = sum(abs(b - a) * r for a, b, r in zip(q_from, q_to, env._reach_beyond))

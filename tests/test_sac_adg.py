@@ -943,7 +943,7 @@ def test_sent_arrival_goal_makes_the_copies_before_issue_37():
         obs, _act, _reward, _terminated, next_obs = split_row(row, n_obs)
         assert np.allclose(obs, env.observe(pose, new_goal), atol=1e-6)
         next_goal = new_goal
-        if reached and not collision:
+        if reached:  # the old copies: also after a collision (masked in Eq. 20's target)
             next_goal = goal
         assert np.allclose(next_obs, env.observe(pose_next, next_goal), atol=1e-5)
 
@@ -969,6 +969,22 @@ def test_her_run_stores_the_copies_and_the_papers_replay_none(tmp_path):
     open_segment = len(her["segment"])
     assert her["stored"] == 150 + 2 * (150 - open_segment)  # every closed segment's copies
     assert her["replay"][:her["stored"]].any(1).all()
+
+
+def test_continuing_hindsight_run_resumes_as_uninterrupted(tmp_path):
+    """The copies' own goal stream (goal_rng) is saved and restored with the checkpoint: a
+    continuing run with copies, stopped and resumed, logs what an unbroken one does."""
+    kw = dict(env_id="PlanarArmContinuing-v0", her_relabels=2, max_episode_steps=60,
+              env_kwargs='{"beta": 0.8, "noise_std": 0.16}', eval_every=0)
+    tiny_sac(tmp_path / "whole", **{**kw, "total_steps": 400})
+    tiny_sac(tmp_path / "part", **{**kw, "total_steps": 250})
+    tiny_sac(tmp_path / "part", **{**kw, "total_steps": 400, "resume": True})
+    assert_same_run(tmp_path / "part", tmp_path / "whole")
+    state = torch.load(tmp_path / "whole" / "checkpoint.pt", weights_only=False)["state"]
+    fresh = np.random.default_rng([1, sac_adg.HINDSIGHT_GOAL_STREAM])
+    assert state["goal_rng"].bit_generator.state != fresh.bit_generator.state  # it drew goals
+    episodes = rows(tmp_path / "whole" / "episodes.csv")
+    assert sum(int(r["paths"]) for r in episodes) > 0  # arrivals, whose copies drew next goals
 
 
 def test_hindsight_copies_default_to_4_on_the_arm_and_0_elsewhere():
