@@ -221,7 +221,11 @@ def main(argv=None):
              "(the goals and the reading are in its docstring; the candidates' flags in "
              "`figures/grid.py`, ARM37_CANDIDATES). The reference rows play the same "
              "evaluation episodes (figures/references.py). \"running\": the run had not "
-             "finished its budget when its logs were collected.", "",
+             "finished its budget when its logs were collected. CPU per step vs today's: "
+             "whole runs against the issue 25 search's runs of today's learner, which ran "
+             "under other loads and on another machine of the same kind (side by side, "
+             "4,000-step processes, the new scale with the fix took 1.11× the CPU of today's "
+             "learner on the earlier scale: docs/agents.md).", "",
              "![The search's curves](fig_arm_search37.png)", ""]
     data = {}
     numbers = {}
