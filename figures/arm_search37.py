@@ -43,6 +43,7 @@ STRAIGHT_TIMES = 10.0  # continuing: gamma 0.75 against the straight line
 EPISODIC_BEST = 0.85
 MAX_MINUTES = 60.0
 MAX_COST = 1.5
+SEEDS = 2  # per candidate and setting
 
 
 def band_share(score, floor, ceiling):
@@ -75,6 +76,8 @@ def run_rows(task, runs, refs, finished, base_cost):
     for key in sorted(runs, key=lambda k: (order.index(k[0]), k[1])):
         candidate, gamma = key
         for seed, evals in sorted(runs[key].items()):
+            if not evals:  # started, not yet evaluated
+                continue
             step, minutes, score = evals[-1]
             done = (candidate, gamma, seed) in finished
             floor = refs["straight_line"].get(seed)
@@ -139,6 +142,8 @@ def goals(numbers):
         by_gamma = {}
         for (_, gamma, _seed), n in cont.items():
             by_gamma.setdefault(gamma, []).append(n)
+        # a setting counts once both seeds have finished
+        by_gamma = {g: ns for g, ns in by_gamma.items() if len(ns) >= SEEDS}
         best = None
         if by_gamma:
             best = max(by_gamma.values(), key=lambda ns: np.mean([n["score"] for n in ns]))
@@ -150,12 +155,13 @@ def goals(numbers):
         at_075 = by_gamma.get("0.75", [])
         row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = None
         # a floor of 0 paths would make any score 10x it: the floor must have completed some
-        if len(at_075) >= 2 and all(n["floor"] for n in at_075):
+        if len(at_075) >= SEEDS and all(n["floor"] for n in at_075):
             row["continuing: γ = 0.75 ≥ 10× the straight line, both seeds"] = all(
                 n["score"] >= STRAIGHT_TIMES * n["floor"] for n in at_075)
         epi_by_gamma = {}
         for (_, gamma, _seed), n in epi.items():
             epi_by_gamma.setdefault(gamma, []).append(n)
+        epi_by_gamma = {g: ns for g, ns in epi_by_gamma.items() if len(ns) >= SEEDS}
         row["episodic: best ≥ 0.85"] = None
         if epi_by_gamma:
             row["episodic: best ≥ 0.85"] = max(
