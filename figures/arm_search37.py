@@ -86,6 +86,8 @@ def run_rows(task, runs, refs, finished, base_cost):
             share = band_share(eval_score, floor, ceiling)
             off = arm_search.took_off(evals, floor)
             off_text = "not yet"
+            if floor is None:
+                off_text = "– (no floor logged)"
             if off:
                 off_text = f"{off[0]:,}, {off[1]:.0f}"
             cost = "–"
