@@ -172,6 +172,8 @@ def parse_args(argv=None):
     run's args.json states the limit it trained with."""
     args = run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
     if args.max_episode_steps is None and args.env_id == "PlanarArmContinuing-v0":
+        # departs from section 5.2: "the episode continues until the agent collides"; training
+        # episodes are cut at 200 steps (bootstrapped), evaluations are not
         args.max_episode_steps = CONTINUING_TRAINING_STEPS
     return args
 
