@@ -278,9 +278,11 @@ def write(rows, out, episodic_episodes, continuing_episodes, argv):
     """OUT.md: the table of rows and the chosen beta."""
     command = "python figures/arm_scale.py " + " ".join(argv or sys.argv[1:])
     command = command.strip()
-    if "--from-json" in command:
-        command = ("python figures/arm_scale.py --betas ... --out PART` over parts of the betas "
-                   "(one process per core), then `" + command)
+    if "--from-json" in command:  # the same words from the shell and from make_figures.py
+        command = ("python figures/arm_scale.py --betas ... --out figures/data/arm_scale/PART` "
+                   "over parts of the betas (one process per core), then (make_figures.py "
+                   "too) `python figures/arm_scale.py --from-json figures/data/arm_scale/*.json "
+                   "--out figures/arm_scale")
     text = table(rows, choose(rows), command, episodic_episodes, continuing_episodes)
     out.with_suffix(".md").write_text(text)
     print(f"wrote {out.with_suffix('.md')}")

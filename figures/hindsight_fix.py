@@ -1,6 +1,6 @@
 """The hindsight-copy fix alone (issue 37, item 1): the continuing arm before and after it.
 
-    python figures/hindsight_fix.py          # writes figures/hindsight_fix.md
+    python figures/hindsight_fix.py [--data figures/data] [--out figures]   # hindsight_fix.md
 
 Before: the arm-learner search's runs `wsher_t200` (gamma 0.98, seeds 1 and 2, the earlier scale,
 copies whose arrivals are followed by the goal the arm was sent to), committed in
@@ -12,6 +12,7 @@ in the last 20% of B. The critic against the return is read from the probes of t
 checkpoints (figures/arm_probe.py): figures/arm_probe_continuing.md before, and
 figures/hindsight_fix_probe.md after.
 """
+import argparse
 import csv
 import re
 from pathlib import Path
@@ -19,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-BEFORE = HERE / "data" / "search_arm_continuing"
-AFTER = HERE / "data" / "hindsight_fix"
+BEFORE = "search_arm_continuing"  # task folders under --data
+AFTER = "hindsight_fix"
 BUDGET = 150_000
 SEEDS = (1, 2)
 
@@ -50,7 +51,11 @@ def probe_rows(path):
     return rows
 
 
-def main():
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=HERE / "data", help="the committed logs")
+    parser.add_argument("--out", type=Path, default=HERE, help="where hindsight_fix.md goes")
+    options = parser.parse_args(argv)
     before_probe = probe_rows(HERE / "arm_probe_continuing.md")
     after_probe = probe_rows(HERE / "hindsight_fix_probe.md")
     lines = ["# The hindsight-copy fix alone (issue 37)", "",
@@ -66,8 +71,9 @@ def main():
              "|---|---|---|---|---|---|---|---|"]
     for seed in SEEDS:
         before_name = f"PlanarArmContinuing-v0__fixed0.98__wsher_t200__s{seed}"
-        after_folder = AFTER / f"PlanarArmContinuing-v0__fixed0.98__fix__s{seed}"
-        runs = {"before (sent goal)": (BEFORE / before_name, before_probe, before_name),
+        after_folder = options.data / AFTER / f"PlanarArmContinuing-v0__fixed0.98__fix__s{seed}"
+        before_folder = options.data / BEFORE / before_name
+        runs = {"before (sent goal)": (before_folder, before_probe, before_name),
                 "after (drawn goal)": (after_folder, after_probe, f"after__s{seed}")}
         for kind, (run, probe, name) in runs.items():
             evals = evaluations(run)
@@ -76,8 +82,8 @@ def main():
             lines.append(f"| {seed} | {kind} | {curve} | {score(evals, BUDGET):.2f} | "
                          f"{steps:,} | {value:.2f} | {ret:.2f} | {value - ret:+.2f} |")
     lines.append("")
-    (HERE / "hindsight_fix.md").write_text("\n".join(lines) + "\n")
-    print(f"wrote {HERE / 'hindsight_fix.md'}")
+    (options.out / "hindsight_fix.md").write_text("\n".join(lines) + "\n")
+    print(f"hindsight fix: {options.out / 'hindsight_fix.md'}")
 
 
 if __name__ == "__main__":

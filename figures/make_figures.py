@@ -22,7 +22,11 @@ names do not matter) and writes:
   the coin-flip table, the order of the moves, the meeting point against c, and SAC's delta;
 - tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py);
 - pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py);
-- arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py).
+- arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py);
+- hindsight_fix.md: the hindsight-copy fix alone (figures/hindsight_fix.py);
+- arm_scale.md: the arm's scale of issue 37, from its measured rows (figures/arm_scale.py);
+- arm_search37.md, fig_arm_search37.png: the learner search on that scale
+  (figures/arm_search37.py).
 A task with no runs is skipped with a note. DATA other than figures/data needs --out, so that the
 committed figures keep the committed logs' results. The console gets a line per group of files
 written; --verbose adds the final γ1 of each finished adaptive run (also in the tables).
@@ -45,6 +49,9 @@ import numpy as np
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
+import arm_scale  # the arm's scale of issue 37
+import arm_search37  # the learner search on that scale
+import hindsight_fix  # the hindsight-copy fix alone
 from claims import claim_rows, claims_brief, claims_table
 from logs import (COIN_FLIP_GROUPS, REFERENCES, adaptive_groups, drawn_runs, episode_ends,
                   final_gamma1, load_evals, load_task, non_training_share, read_references,
@@ -242,6 +249,14 @@ def main(argv=None):
     tetris_search.main(["--data", str(data / "tetris_search"), "--out", str(out)])
     pilot.main(["--data", str(data), "--out", str(out)])
     arm_search.main(["--data", str(data), "--out", str(out)])
+    # issue 37's tables, where their logs are
+    if (data / "hindsight_fix").is_dir() and (data / "search_arm_continuing").is_dir():
+        hindsight_fix.main(["--data", str(data), "--out", str(out)])
+    scale_rows = sorted(str(p) for p in (data / "arm_scale").glob("*.json"))
+    if scale_rows:
+        arm_scale.main(["--from-json", *scale_rows, "--out", str(out / "arm_scale")])
+    if any((data / task).is_dir() for task in arm_search37.TASKS):
+        arm_search37.main(["--data", str(data), "--out", str(out)])
     if args.verbose and details:
         print("final γ1 of each finished adaptive run of the grids (the earlier grids': "
               "earlier/tables.md):")
