@@ -109,6 +109,14 @@ ARM37_CANDIDATES = {
 }
 ARM37_CONTINUING = {**ARM37_CANDIDATES,
                     "fix_nocut": [*scale37(), "--max-episode-steps", "5000"]}
+# continuing runs end at a collision, so the eval score counts paths until the first collision:
+# the candidates beyond fix_nocut keep its whole training episodes
+WHOLE_EPISODES = ["--max-episode-steps", "5000"]
+ARM37_CONTINUING.update({
+    "fix_nocut_a001": [*scale37(), *WHOLE_EPISODES, "--alpha", "0.001"],
+    "fix_nocut_auto": [*scale37(), *WHOLE_EPISODES, "--autotune-alpha"],
+    "fix_nocut_pen3": [*scale37(collision_penalty=3.0), *WHOLE_EPISODES],
+})
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
 # grids left.
@@ -178,13 +186,14 @@ GRIDS = {
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000", "--max-episode-steps", "5000"]),
     # the learner search on the issue 37 scale (figures/arm_search37.py tabulates it): main
-    # settings 0.98 (episodic) and 0.75 (continuing) for every candidate; 0.5 and 0.9 for the
-    # candidate chosen there
+    # settings 0.98 (episodic) and 0.75 (continuing) for every candidate; 0.5 (episodic), 0.9 and
+    # 0.99 (continuing: the grid's high settings, which price a collision's lost future the most)
+    # for the candidates chosen there
     "search37_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                   gammas=["0.98", "0.5"], variants=ARM37_CANDIDATES,
                                   args=["--eval-every", "25000", "--eval-episodes", "50"]),
     "search37_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
-                                    total_steps=300_000, gammas=["0.75", "0.9"],
+                                    total_steps=300_000, gammas=["0.75", "0.9", "0.99"],
                                     variants=ARM37_CONTINUING,
                                     args=["--eval-every", "25000", "--eval-episodes", "10",
                                           "--eval-max-steps", "5000"]),
