@@ -110,18 +110,22 @@ class ArmEnv(gym.Env):
       gymnasium's CartPole does, and then steps on as usual.
 
     ## Arguments
-    `ArmEnv(mode="episodic", n_links=2, beta=0.15, noise_std=0.03, collision_penalty=1.0,
+    `ArmEnv(mode="episodic", n_links=2, beta=0.8, noise_std=0.16, collision_penalty=1.0,
     max_episode_steps=None, link_lengths=None, obstacles=None, max_goal_distance=None,
     observation="workspace", elbow_limit=None, swept_check=True, render_mode=None)`
 
     * `mode="episodic"`: "episodic" or "continuing" (see above).
     * `n_links=2`: two links make the smallest arm whose joint space has real detours around
       obstacles; 3 also works.
-    * `beta=0.15` rad per unit action: a goal is 4-7 straight steps away (plus any detour) and
-      the goal tolerance (= beta, a Euclidean ball of radius 0.15 rad as in the paper) is small
-      next to the joint range, so goals must be approached with care under the noise.
-    * `noise_std=0.03` rad (= 0.2 * beta). Departure from the paper, whose eps ~ N(0, 1) (a
-      standard deviation of 1 rad) dwarfs beta and turns the motion into a random walk.
+    * `beta=0.8` rad per unit action: with the paper's goals (anywhere) the grid planner's path
+      takes 6 steps (median; quartiles 5-8), so a goal's reward reaches the start of its path for
+      gamma = 0.5 as well as for 0.99, while a straight line still fails (0.29 episodic success
+      against the planner's 0.99): figures/arm_scale.md, whose criteria were fixed before any
+      learner ran on it. The goal tolerance is beta (a Euclidean ball, as in the paper). The
+      earlier scale: `beta=0.15, noise_std=0.03, swept_check=False` (paths of 23 steps).
+    * `noise_std=0.16` rad (= 0.2 * beta). Departure from the paper, whose eps ~ N(0, 1) (a
+      standard deviation of 1 rad) turns the motion into a random walk. At 0.2 * beta the noise
+      causes every collision of the grid planner and costs it 62% of its continuing paths.
     * `collision_penalty=1.0`: the collision reward is `-collision_penalty` (give the magnitude,
       >= 0; the paper gives no value): half the mean goal reward, so collisions matter without
       freezing exploration.
@@ -169,9 +173,9 @@ class ArmEnv(gym.Env):
     # class attribute, so envs pickled before it existed (sac_adg.py checkpoints) still step.
     _steps_beyond_end = None
 
-    # departs from section 5.2: noise_std=0.03 rad, where the paper's eps ~ N(0, 1) (1 rad)
-    # dwarfs beta
-    def __init__(self, mode="episodic", n_links=2, beta=0.15, noise_std=0.03,
+    # departs from section 5.2: noise_std=0.16 rad (0.2 * beta), where the paper's eps ~ N(0, 1)
+    # (1 rad) makes the motion a random walk
+    def __init__(self, mode="episodic", n_links=2, beta=0.8, noise_std=0.16,
                  collision_penalty=1.0, max_episode_steps=None, link_lengths=None,
                  obstacles=None, max_goal_distance=None, observation="workspace",
                  elbow_limit=None, swept_check=True, render_mode=None):

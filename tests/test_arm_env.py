@@ -51,7 +51,7 @@ def test_spaces_and_observation_layout():
 
 
 def test_reset_start_and_goal_collision_free_and_apart():
-    env = ArmEnv(max_goal_distance=1.0)  # near goals, the earlier default
+    env = ArmEnv(beta=0.15, max_goal_distance=1.0)  # near goals on the earlier scale
     for seed in range(50):
         env.reset(seed=seed)
         assert not env.collides(env.q) and not env.collides(env.q_goal)

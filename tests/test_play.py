@@ -66,20 +66,22 @@ def test_sac_checkpoint_writes_png_and_gif_beside_it(runs, capsys):
 
 
 def test_sac_checkpoint_of_an_older_version_plays_with_the_defaults_it_was_made_with(runs, tmp_path):
-    """A checkpoint from before the arm-learner search (no her_relabels, no gradient_steps in its
-    args) saw the joints observation: play.py must build that actor, not today's default."""
+    """A checkpoint from before the arm-learner search (no her_relabels, no gradient_steps, no
+    her_arrival_goal in its args) saw the joints observation on the earlier scale: play.py must
+    build that actor and env, not today's defaults."""
     old = tmp_path / "old"
     threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
     try:
         sac_adg.train(sac_adg.Args(env_id="PlanarArm-v0", total_steps=150, learning_starts=100,
                                    adapt_every=25, hidden="16", batch_size=32, buffer_size=1000,
                                    her_relabels=0, env_kwargs='{"observation": "joints", '
-                                   '"max_goal_distance": 1.0}', run_dir=str(old), progress=False))
+                                   '"max_goal_distance": 1.0, "beta": 0.15, "noise_std": 0.03, '
+                                   '"swept_check": false}', run_dir=str(old), progress=False))
     finally:
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(deterministic)
     checkpoint = torch.load(old / "checkpoint.pt", weights_only=False)
-    for name in ("her_relabels", "gradient_steps"):
+    for name in ("her_relabels", "gradient_steps", "her_arrival_goal"):
         del checkpoint["args"][name]
     checkpoint["args"]["env_kwargs"] = "{}"  # the defaults of then, unstated
     torch.save(checkpoint, old / "checkpoint.pt")

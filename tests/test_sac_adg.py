@@ -890,7 +890,7 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
     twin_rng = np.random.default_rng(0)  # the same stream, with other goal draws
     rows = []
     arrivals = {"real": 0, "relabelled": 0}
-    for episode in range(16):
+    for episode in range(48):
         obs = env.reset(seed=episode)[0]
         segment = []
         done = False
