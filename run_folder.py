@@ -341,8 +341,9 @@ def sac_args_as_today(saved):
     defaults that have changed since is spelt out. Runs made before the paper's goal sampler became
     the env's default (their args.json has no gradient_steps) drew goals at most 1.0 rad away;
     runs made before the arm-learner search (no her_relabels) stored no hindsight copies and saw
-    the joints observation; continuing-arm runs made before training episodes were cut at 200
-    steps (max_episode_steps unset) trained on the env's 5,000-step episodes. Runs made before
+    the joints observation. (A continuing-arm run that left max_episode_steps unset trained, as
+    today's does, on the env's 5,000-step episodes; runs made while training episodes were cut at
+    200 steps, issue 25 to issue 37, state 200.) Runs made before
     issue 37 (no her_arrival_goal) made the hindsight copies that chain arrivals, on the arm's
     earlier scale: beta 0.15, noise_std 0.03, collisions checked at q_{t+1} only."""
     values = dict(saved)
@@ -358,7 +359,5 @@ def sac_args_as_today(saved):
     if "her_relabels" not in saved:
         values["her_relabels"] = 0
         env_kwargs.setdefault("observation", "joints")
-    if saved["env_id"] == "PlanarArmContinuing-v0" and saved.get("max_episode_steps") is None:
-        values["max_episode_steps"] = 5000  # today's parse_args never leaves it unset there
     values["env_kwargs"] = json.dumps(env_kwargs)
     return values

@@ -32,13 +32,6 @@ from run_folder import RunFolder, Stopwatch, UserError, arg, evaluation_due, fla
 
 AGENT = "sac_adg"
 ARM_IDS = ("PlanarArm-v0", "PlanarArmContinuing-v0")
-# Training episodes of the continuing arm are cut here (bootstrapped at the cut; evaluations keep
-# --eval-max-steps). The paper gives no training time limit; in issue 25's search the
-# 5,000-step episodes let the critic's targets chain from goal to goal until V diverged (V 56.8
-# where the return is -0.001, figures/arm_probe_continuing.md), and the cut scored 2.2 paths per
-# evaluation episode against 0.1 at gamma 0.98 (figures/arm_search.md). --max-episode-steps 5000
-# trains on whole episodes as before.
-CONTINUING_TRAINING_STEPS = 200
 
 
 @dataclass
@@ -79,8 +72,8 @@ class Args:
     adapt_every: int = arg(100, "gradient steps per adaptation interval, the paper's 'epoch' "
                                 "(Eq. 12, 23; a row of updates.csv)")
     max_episode_steps: int | None = arg(None, "time limit of a training episode, bootstrapped at "
-                                              "the cut (None: 200 on PlanarArmContinuing-v0, "
-                                              "the env id's own elsewhere); evaluation "
+                                              "the cut (None: the env id's own, 100 episodic "
+                                              "and 5000 continuing on the arm); evaluation "
                                               "episodes keep --eval-max-steps")
     env_kwargs: str = arg("{}", "more env arguments as JSON, e.g. '{\"noise_std\": 0.1}' (see "
                                 "arm_env.ArmEnv)")
@@ -167,15 +160,8 @@ def hindsight_copies(args):
 
 
 def parse_args(argv=None):
-    """Args from the command line (run_folder.parse_args); checked when the run starts. On the
-    continuing arm, --max-episode-steps left unset becomes CONTINUING_TRAINING_STEPS, so that a
-    run's args.json states the limit it trained with."""
-    args = run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
-    if args.max_episode_steps is None and args.env_id == "PlanarArmContinuing-v0":
-        # departs from section 5.2: "the episode continues until the agent collides"; training
-        # episodes are cut at 200 steps (bootstrapped), evaluations are not
-        args.max_episode_steps = CONTINUING_TRAINING_STEPS
-    return args
+    """Args from the command line (run_folder.parse_args); checked when the run starts."""
+    return run_folder.parse_args(Args, argv, __doc__.split("\n")[0])
 
 
 # ---- the adaptive discount factor: Eq. 13, 12, 23 (as in ppo_adg.py) and Eq. 20's target ------

@@ -390,19 +390,22 @@ def test_max_episode_steps_is_honoured(env_id, default):
     assert (step, terminated, truncated) == (500, False, True)
 
 
-def test_continuing_training_episodes_are_cut_at_200_steps_unless_told():
-    """Issue 25: on the continuing arm --max-episode-steps defaults to 200 (stated in args.json),
-    --max-episode-steps 5000 trains on whole episodes; the episodic arm keeps its own 100."""
-    assert sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"]).max_episode_steps == 200
-    assert time_limits(sac_adg.make_env(sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"]))) == [200]
-    whole = sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0", "--max-episode-steps", "5000"])
-    assert time_limits(sac_adg.make_env(whole)) == [5000]
-    assert sac_adg.parse_args(["--env-id", "PlanarArm-v0"]).max_episode_steps is None
-    # a continuing run made before the cut (max_episode_steps unset) is stated as 5000 today
-    saved = {**vars(sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"])), "max_episode_steps": None}
-    assert run_folder.sac_args_as_today(saved)["max_episode_steps"] == 5000
-    episodic = vars(sac_adg.parse_args(["--env-id", "PlanarArm-v0"]))
-    assert run_folder.sac_args_as_today(episodic)["max_episode_steps"] is None
+def test_continuing_training_episodes_run_until_a_collision_or_the_env_limit():
+    """Section 5.2: the continuing episode continues until the agent collides; training episodes
+    end there or at the env id's own limit (5000), as evaluations do, and `train(Args(...))`
+    trains on the same episodes as the command line. --max-episode-steps 200 keeps the earlier
+    200-step cut as an option; the episodic arm keeps its own 100."""
+    continuing = sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0"])
+    assert continuing.max_episode_steps is None
+    assert time_limits(sac_adg.make_env(continuing)) == [5000]
+    assert time_limits(sac_adg.make_env(sac_adg.Args(env_id="PlanarArmContinuing-v0"))) == [5000]
+    cut = sac_adg.parse_args(["--env-id", "PlanarArmContinuing-v0", "--max-episode-steps", "200"])
+    assert time_limits(sac_adg.make_env(cut)) == [200]
+    assert time_limits(sac_adg.make_env(sac_adg.parse_args(["--env-id", "PlanarArm-v0"]))) == [100]
+    # a run made while the cut was the default states 200 in its args.json: it stays another run
+    saved = {**vars(continuing), "max_episode_steps": 200}
+    assert run_folder.sac_args_as_today(saved)["max_episode_steps"] == 200
+    assert run_folder.sac_args_as_today(vars(continuing))["max_episode_steps"] is None
 
 
 # ---- smoke runs (subprocess, as typed by a user) ---------------------------------------------------
