@@ -7,6 +7,7 @@ loops read as Algorithm A1 and A2 do. It holds:
 - `arg` and `parse_args`: an agent's `Args` dataclass becomes its command line;
 - `RunFolder`: the folder of one run (args.json, the CSV logs, checkpoint.pt, final.json), a new
   run or a resumed one, and the Ctrl-C / SIGTERM handling that stops a run at a checkpoint;
+- `made_by_now`: what is making a run (code revision, CPU, versions), for the run's made_by.json;
 - `Stopwatch`: the run's training time, evaluations left out;
 - `evaluation_due`: when the greedy evaluations run;
 - `sac_args_as_today`: an older sac_adg.py run's arguments under today's defaults (play.py and
@@ -19,16 +20,32 @@ import dataclasses
 import json
 import os
 import pickle
+import platform
 import shlex
 import signal
+import subprocess
 import sys
 import time
 import typing
 
+import numpy
 import torch
 
 # The flags a resume may change: how long to run and how, never what the run computes.
 RESUME_MAY_CHANGE = ("total_steps", "checkpoint_minutes", "progress", "torch_threads", "device")
+# The agents' code: ppo_adg.py and sac_adg.py live beside this file, so its git checkout is theirs
+CODE_DIR = os.path.dirname(os.path.abspath(__file__))
+# What made a run, in its folder beside args.json (which holds the agent's Args and nothing else,
+# since figures/grid.py compares its keys with the plan's). A JSON object:
+#   {"resumed": false while only the first process ran, true once a resume appended a session,
+#    "sessions": [{"started_at_step": 0, <what made it>},
+#                 {"resumed_at_step": 12345, <what made it>}, ...]}
+# <what made it>: "commit" (git HEAD of CODE_DIR's checkout), "tree_changed" (a tracked file
+# differed from it), "cpu", "python", "torch", "numpy" and "date" (UTC); "unknown" what could not
+# be found (no git checkout), "not recorded" a first session made before the record existed.
+MADE_BY = "made_by.json"
+MADE_BY_FIELDS = ("commit", "tree_changed", "cpu", "python", "torch", "numpy", "date")
+GIT_TIMEOUT_S = 10  # a hung git (a network file system, a lock) must not hold up the run
 
 
 class UserError(ValueError):
@@ -116,8 +133,71 @@ def check_writable(folder):
         raise UserError(f"--run-dir {folder}: {path} is not writable")
 
 
+def git_output(words, folder):
+    """git's stdout for `git <words>` run in folder, stripped; None if git is missing, fails or
+    hangs: what made a run is recorded where it can be, and never stops it."""
+    try:
+        done = subprocess.run(["git", *words], cwd=folder, capture_output=True, text=True,
+                              timeout=GIT_TIMEOUT_S)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if done.returncode != 0:
+        return None
+    return done.stdout.strip()
+
+
+def code_revision(folder):
+    """(commit, tree_changed) of the git checkout holding folder: its HEAD, and whether a tracked
+    file differs from it (untracked files are not counted: runs/ and scratch files live in the
+    tree). ("unknown", "unknown") outside a checkout or without git."""
+    commit = git_output(["rev-parse", "HEAD"], folder)
+    if not commit:
+        return "unknown", "unknown"
+    # --no-optional-locks: runs starting side by side do not fight over the index's lock
+    status = git_output(["--no-optional-locks", "status", "--porcelain", "--untracked-files=no"],
+                        folder)
+    if status is None:
+        return commit, "unknown"
+    return commit, status != ""
+
+
+def cpu_model():
+    """The CPU's model name: /proc/cpuinfo's "model name" (Linux on x86), else what platform
+    knows, else 'unknown'."""
+    with contextlib.suppress(OSError, ValueError):  # no /proc (macOS, Windows), or unreadable
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and value.strip():
+                    return value.strip()
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def made_by_now():
+    """What is making a run now, for made_by.json: the code's revision (CODE_DIR's checkout), the
+    CPU model (float kernels differ between CPU families, so a run drifts from its first update on
+    another one), the Python, torch and numpy versions and the date (UTC)."""
+    commit, tree_changed = code_revision(CODE_DIR)
+    return {"commit": commit, "tree_changed": tree_changed, "cpu": cpu_model(),
+            "python": platform.python_version(), "torch": str(torch.__version__),
+            "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+
+
+def read_made_by(path):
+    """A run folder's made_by.json; a run made before it existed (or an unreadable one) gets a
+    first session whose every field is 'not recorded'."""
+    record = None
+    with contextlib.suppress(OSError, ValueError):  # missing, or not JSON
+        with open(path) as f:
+            record = json.load(f)
+    if isinstance(record, dict) and isinstance(record.get("sessions"), list):
+        return record
+    unknown = dict.fromkeys(MADE_BY_FIELDS, "not recorded")
+    return {"resumed": False, "sessions": [{"started_at_step": 0, **unknown}]}
+
+
 class RunFolder:
-    """The folder of one run: args.json, a CSV per log, checkpoint.pt, final.json.
+    """The folder of one run: args.json, made_by.json, a CSV per log, checkpoint.pt, final.json.
 
     A new run needs a folder without a checkpoint (logs without one are a run cut off before its
     first checkpoint: it starts over). A resume loads the checkpoint, takes the run's own
@@ -190,11 +270,12 @@ class RunFolder:
         return args
 
     def open_logs(self):
-        """Make the folder, write args.json, open the logs; a resume cuts each log back to its
-        size at the checkpoint. Returns {log name: csv writer}."""
+        """Make the folder, write args.json and made_by.json, open the logs; a resume cuts each
+        log back to its size at the checkpoint. Returns {log name: csv writer}."""
         os.makedirs(self.dir, exist_ok=True)
         with open(os.path.join(self.dir, "args.json"), "w") as f:
             json.dump(dataclasses.asdict(self.args), f, indent=2)
+        self.write_made_by()
         with contextlib.suppress(FileNotFoundError):  # unfinished until the loop ends
             os.remove(os.path.join(self.dir, "final.json"))
         writers = {}
@@ -210,6 +291,20 @@ class RunFolder:
             self.logs[name] = file
             writers[name] = csv.writer(file)
         return writers
+
+    def write_made_by(self):
+        """made_by.json (MADE_BY above): a new run's first session, or a resume's appended to the
+        run's record, with the step it resumed from; the record then says the run was resumed."""
+        path = os.path.join(self.dir, MADE_BY)
+        if self.resuming:
+            record = read_made_by(path)
+            record["resumed"] = True
+            resumed_at = self.checkpoint["state"]["global_step"]
+            record["sessions"].append({"resumed_at_step": resumed_at, **made_by_now()})
+        else:
+            record = {"resumed": False, "sessions": [{"started_at_step": 0, **made_by_now()}]}
+        with open(path, "w") as f:
+            json.dump(record, f, indent=2)
 
     def saved_env(self):
         """A resume: the env as the checkpoint saved it, mid-episode (its RNG too)."""

@@ -1,11 +1,11 @@
 """Compact logs of long runs: what `figures/data/` keeps of a run folder, and how it is read back.
 
 A 20M-placement Tetris run logs about 250k games (episodes.csv, several MB); a figure needs their
-average over stretches of the run. `compact_run` keeps the run's args.json, final.json, evals.csv,
-process_cpu.csv (where grid.py wrote one) and updates.csv (gzipped) whole, and replaces
-episodes.csv by `train.csv`: a row per block of `every` updates with the block's last update row
-(global_step, update, gamma1, ... as updates.csv) and its training episodes' count, mean and max
-of each measure (`games`, `lines_mean`, `lines_max`, ...).
+average over stretches of the run. `compact_run` keeps the run's args.json, made_by.json,
+final.json, evals.csv, process_cpu.csv (where grid.py wrote one) and updates.csv (gzipped) whole,
+and replaces episodes.csv by `train.csv`: a row per block of `every` updates with the block's last
+update row (global_step, update, gamma1, ... as updates.csv) and its training episodes' count,
+mean and max of each measure (`games`, `lines_mean`, `lines_max`, ...).
 
     python figures/compact.py runs/search/mlp_s1 figures/data/tetris_search/mlp__s1 --every 10
 """
@@ -18,7 +18,9 @@ import shutil
 import sys
 from pathlib import Path
 
-KEEP = ("args.json", "final.json", "evals.csv", "process_cpu.csv")  # those a run has
+# those a run has; made_by.json: what made it (run_folder.py: its code revision, CPU and
+# versions, a session per process)
+KEEP = ("args.json", "made_by.json", "final.json", "evals.csv", "process_cpu.csv")
 
 
 def read_csv(path):

@@ -21,12 +21,13 @@ grid. A run with a larger budget than the grid's is refused. Each run uses one t
 `--jobs` runs at a time (default: the core count).
 
 Logs reach `figures/data/<task>/`, where `make_figures.py` reads them, only through `--collect`
-(`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `final.json`, and `process_cpu.csv`:
-the CPU and wall time of each process grid.py ran for the run; checkpoints stay under
-`runs/`). Tetris grids commit `train.csv` instead of their games: a row per 10 updates with the
-games' count, mean and max of each measure (figures/compact.py): the earlier 3M-placement grid
-went from 16 MB to 4 MB. `--collect` refuses to replace a committed run made with other
-arguments or another budget unless `--force` is given.
+(`episodes.csv.gz`, `updates.csv.gz`, `evals.csv`, `args.json`, `made_by.json`: the code revision,
+CPU and versions of each process, `final.json`, and `process_cpu.csv`: the CPU and wall time of
+each process grid.py ran for the run; checkpoints stay under `runs/`). Tetris grids commit
+`train.csv` instead of their games: a row per 10 updates with the games' count, mean and max of
+each measure (figures/compact.py): the earlier 3M-placement grid went from 16 MB to 4 MB.
+`--collect` refuses to replace a committed run made with other arguments or another budget unless
+`--force` is given.
 """
 
 import argparse
@@ -198,7 +199,9 @@ GRIDS = {
                                     args=["--eval-every", "25000", "--eval-episodes", "10",
                                           "--eval-max-steps", "5000"]),
 }
-SMALL_FILES = ("args.json", "final.json", "evals.csv", "process_cpu.csv")
+# copied as they are, compact or not; made_by.json: the code revision, CPU and versions of
+# each process of the run (run_folder.py)
+SMALL_FILES = compact.KEEP
 LOGS = ("episodes.csv", "updates.csv")  # committed gzipped: a 3M-step Tetris run logs ~80k games
 COMPACT_EVERY = 10  # updates per train.csv row of a grid with compact=True
 # what may differ between a run's args.json and the grid's plan without making it another run

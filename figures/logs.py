@@ -2,7 +2,8 @@
 their evaluations and CPU times, and the adaptive runs the coin-flip test replays.
 
 A run folder holds args.json, updates.csv[.gz], episodes.csv[.gz] (or a compact run's train.csv,
-figures/compact.py), evals.csv, final.json once finished, and process_cpu.csv where grid.py ran it.
+figures/compact.py), evals.csv, final.json once finished, process_cpu.csv where grid.py ran it, and
+made_by.json (the code revision, CPU and versions of each process) where run_folder.py wrote one.
 """
 
 import csv
@@ -205,6 +206,28 @@ def training_ends(runs, unfinished, last_share):
             total[2] += int(training["length"][last].sum())
             total[3] += int(training["paths"][last].sum())
     return ends
+
+
+def made_by(run):
+    """A run's made_by.json (run_folder.py: {"resumed": ..., "sessions": [a dict per process with
+    its commit, tree_changed, cpu, ...]}), or None for a run made before it existed."""
+    path = run / "made_by.json"
+    if not path.exists():
+        return None
+    return json.loads(path.read_text())
+
+
+def was_resumed(run):
+    """Whether a later process continued the run from a checkpoint: its made_by.json says so, or
+    for a run without one (args.json's `resume` was false for some that were), a process of
+    grid.py's process_cpu.csv started after step 0. False for a run with neither."""
+    record = made_by(run)
+    if record is not None:
+        return bool(record["resumed"])
+    if not (run / "process_cpu.csv").exists():
+        return False
+    processes = read_csv(run / "process_cpu.csv")
+    return "start_step" in processes and bool((processes["start_step"] > 0).any())
 
 
 def timed_processes(run):

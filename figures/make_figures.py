@@ -19,7 +19,9 @@ names do not matter) and writes:
 - fig_move_order.png: Eq. 12's moves in the order they came (gamma2 down or gamma1 up), a strip
   per seed;
 - tables.md: Tables 2-4, ours (mean ± 95% CI over seeds, per-seed values) beside the paper's, then
-  the coin-flip table, the order of the moves, the meeting point against c, and SAC's delta;
+  the claims, the meeting points, what the grids cost and what made their runs (each run's
+  made_by.json: code revisions, CPUs), the coin-flip table, the order of the moves, the meeting
+  point against c, and SAC's delta;
 - tetris_search.md, fig_tetris_search.png: the Tetris learner search (figures/tetris_search.py);
 - pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py);
 - arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py);
@@ -62,7 +64,7 @@ from stats import (EVAL_LAST, TOOK_OFF, best_mean, coin_flip_groups, eval_scores
                    eval_scores_by_seed, move_order_groups)
 from tables import (COPY, LAST_FRACTION, coin_flip_table, cost_table, csweep_table, delta_table,
                     documents, episode_ends_table, eval_table, meeting_table, move_order_table,
-                    sync_readme, take_off_table, training_table)
+                    provenance_table, sync_readme, take_off_table, training_table)
 from tasks import TASKS, label, setting_order
 from toy import crossover_gamma, toy_figures
 
@@ -207,7 +209,7 @@ def main(argv=None):
     checked = {task: found for task, found in results.items() if found}
     rows, skipped = claim_rows(checked)  # the bootstraps behind both tables, once
     tables += [claims_table(rows, skipped), claims_brief(rows), meeting_table(results),
-               cost_table(data)]
+               cost_table(data), provenance_table(data)]
     written = meeting_figure(results, out)
     if written:
         print(f"eval score against the meeting point: {shown([written], out)}")

@@ -1,17 +1,19 @@
 """The tables of tables.md (each a markdown section, returned as text) and their copies in
 README.md and docs/: the paper's Tables 2-4 beside ours, the eval scores, when runs took off, the
 coin-flip test, the order of Eq. 12's moves, the meeting point against c, the eval score against
-the meeting point, SAC's δ and what the grids cost. The claims table is in claims.py.
+the meeting point, SAC's δ, what the grids cost and what made their runs. The claims table is in
+claims.py.
 """
 
+import collections
 import json
 import math
 import re
 
 import numpy as np
 
-from logs import (REFERENCES, adaptive_runs, read_csv,  # this folder, as the imports below
-                  timed_processes)
+from logs import (REFERENCES, adaptive_runs, made_by, read_csv,  # this folder, as below
+                  timed_processes, was_resumed)
 from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, compare,
                    eval_score, eval_score_before, eval_scores, eval_scores_by_seed,
                    interval_sign, last_rise, seeds_for_precision, slope_interval, t_interval,
@@ -386,6 +388,14 @@ def delta_table(folder):
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 
+def evaluated_runs(folder):
+    """A grid's runs that logged an evaluation (the runs its cost and provenance tables count)."""
+    if not folder.is_dir():
+        return []
+    runs = sorted(p for p in folder.iterdir() if (p / "evals.csv").exists())
+    return [run for run in runs if read_csv(run / "evals.csv")]  # not one with no evaluation yet
+
+
 def cost_table(data):
     """What each grid's runs cost on the machine that ran them: training CPU per run (evals.csv's
     last train_cpu_s), and where grid.py timed the processes (process_cpu.csv), their CPU in all."""
@@ -397,11 +407,7 @@ def cost_table(data):
              "max] | training core-hours, all runs so far | process core-hours (runs timed) |",
              "|---|---|---|---|---|---|"]
     for task in TASKS:
-        runs = (sorted(p for p in (data / task).iterdir() if (p / "evals.csv").exists())
-                if (data / task).is_dir() else [])
-        if not runs:
-            continue
-        runs = [r for r in runs if read_csv(r / "evals.csv")]  # not a run with no evaluation yet
+        runs = evaluated_runs(data / task)
         if not runs:
             continue
         train = np.array([read_csv(r / "evals.csv")["train_cpu_s"][-1] / 60 for r in runs])
@@ -416,6 +422,62 @@ def cost_table(data):
         lines.append(f"| {task} | {len(runs)} ({done.sum()}) | "
                      f"{', '.join(f'{b:,}' for b in budgets)} | "
                      f"{per_run} | {train.sum() / 60:.1f} | {timed_cell} |")
+    return "\n".join(lines) + "\n" if len(lines) > 6 else ""
+
+
+NOT_RECORDED = "not recorded"  # a run made before run_folder.py wrote made_by.json
+
+
+def revision_label(session):
+    """A made_by.json session's code revision: the commit's first 7 digits, and whether tracked
+    files had changed from it; 'unknown' (no git checkout) or 'not recorded' as they are."""
+    commit = session["commit"]
+    if commit in ("unknown", NOT_RECORDED):
+        return commit
+    changed = session["tree_changed"]
+    if changed is True:
+        return f"{commit[:7]} with uncommitted changes"
+    if changed is False:
+        return commit[:7]
+    return f"{commit[:7]} (changes unknown)"
+
+
+def counted(labels):
+    """'a (3), b (1)' from a Counter: the most runs first, ties by name."""
+    ordered = sorted(labels.items(), key=lambda item: (-item[1], item[0]))
+    return ", ".join(f"{name} ({count})" for name, count in ordered)
+
+
+def provenance_table(data):
+    """Which code revisions and CPUs each grid's runs came from (their made_by.json), and how
+    many were resumed: exact numbers hold on the CPU family they were made on."""
+    lines = ["### What made the grids' runs", "",
+             "From each run's made_by.json (run_folder.py): the code revision (commit) and the CPU "
+             "of every process that ran it, a run counted once under each; runs made before it "
+             f"existed: {NOT_RECORDED}. Float kernels differ between CPU families, so a run "
+             "drifts from its first update on another machine: compare logs on one machine "
+             "(benchmarks/same_logs.py). Resumed: runs a later process continued from a "
+             "checkpoint (made_by.json, or without one, a process in grid.py's process_cpu.csv "
+             "that started after step 0).", "",
+             "| grid | runs | code revisions (runs) | CPUs (runs) | resumed |",
+             "|---|---|---|---|---|"]
+    for task in TASKS:
+        runs = evaluated_runs(data / task)
+        if not runs:
+            continue
+        revisions = collections.Counter()
+        cpus = collections.Counter()
+        for run in runs:
+            record = made_by(run)
+            if record is None:
+                sessions = [{"commit": NOT_RECORDED, "cpu": NOT_RECORDED}]
+            else:
+                sessions = record["sessions"]
+            revisions.update({revision_label(session) for session in sessions})
+            cpus.update({session["cpu"] for session in sessions})
+        resumed = sum(was_resumed(run) for run in runs)
+        lines.append(f"| {task} | {len(runs)} | {counted(revisions)} | {counted(cpus)} | "
+                     f"{resumed} |")
     return "\n".join(lines) + "\n" if len(lines) > 6 else ""
 
 

@@ -19,8 +19,8 @@ PATH = re.compile(r"[\w.*-]+(/[\w.*-]*)*")  # no spaces, brackets or placeholder
 EXTENSIONS = {"py", "md", "png", "gif", "csv", "json", "pt", "gz", "txt", "cfg", "toml", "sh"}
 # bare names that are not the repository's files: what a run writes into its folder, what the
 # docs' commands write (cells.txt, tetris.txt), and a peer's file named for comparison
-NOT_IN_THE_REPO = {"args.json", "final.json", "checkpoint.pt", "episodes.csv", "updates.csv",
-                   "evals.csv", "train.csv", "process_cpu.csv", "play.png", "play.gif",
+NOT_IN_THE_REPO = {"args.json", "made_by.json", "final.json", "checkpoint.pt", "episodes.csv",
+                   "updates.csv", "evals.csv", "train.csv", "process_cpu.csv", "play.png", "play.gif",
                    "cells.txt", "tetris.txt", "sac_continuous_action.py"}
 SKIPPED_FOLDERS = {".git", ".venv", "runs", "__pycache__"}
 

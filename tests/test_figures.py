@@ -173,6 +173,12 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     assert "| tetris | 1 (1) | 1,024 |" in tables_md
     assert "| arm_continuing | 1 (1) | 300 |" in tables_md
     assert "unfinished" not in tables_md
+    # what made them: each run's made_by.json, this checkout's revision and this machine's CPU
+    made = json.loads((data / "tetris" / "run" / "made_by.json").read_text())["sessions"][0]
+    revision, cpu = tables.revision_label(made), made["cpu"]
+    assert revision != "not recorded" and cpu != "not recorded"
+    assert f"| tetris | 1 | {revision} (1) | {cpu} (1) | 0 |" in tables_md
+    assert f"| arm_episodic | 1 | {revision} (1) | {cpu} (1) | 0 |" in tables_md
 
 
 def test_bootstrap_ci_covers_the_mean_and_shrinks_with_more_seeds():
@@ -301,8 +307,8 @@ def test_compact_runs_and_the_tetris_search_table(tmp_path, restore_torch_settin
     assert sum(int(r["games"]) for r in rows) == len(episodes)
     assert max(float(r["lines_max"]) for r in rows) == max(float(e["lines"]) for e in episodes)
     assert sorted(p.name for p in (tmp_path / "data" / "mlp__s1").iterdir()) == ["args.json", "evals.csv",
-                                                                                "final.json", "train.csv",
-                                                                                "updates.csv.gz"]
+                                                                                "final.json", "made_by.json",
+                                                                                "train.csv", "updates.csv.gz"]
     with pytest.raises(compact.CompactError, match="final.json"):
         compact.compact_run(tmp_path / "nothing", tmp_path / "data" / "x")
     tetris_search.main(["--data", str(tmp_path / "data"), "--out", str(tmp_path)])
@@ -591,6 +597,37 @@ def test_non_training_share_from_the_grids_process_times(tmp_path):
 
 
 # ---- the README's copies of the script's tables ---------------------------------------------------
+def test_the_provenance_table_lists_revisions_and_cpus_and_says_not_recorded(tmp_path):
+    """Per grid: the code revisions and CPUs its runs came from (made_by.json, a run counted once
+    under each revision and CPU of its sessions), 'not recorded' for a run made before the record,
+    and the runs resumed (made_by.json, else a process of process_cpu.csv that started after step 0)."""
+    def evaluated_run(name, made_by=None, processes=None):
+        run = tmp_path / "arm_episodic" / name
+        run.mkdir(parents=True)
+        write_csv(run / "evals.csv", ["global_step", "train_cpu_s"], [{"global_step": 10, "train_cpu_s": 1}])
+        if made_by is not None:
+            (run / "made_by.json").write_text(json.dumps(made_by))
+        if processes is not None:
+            (run / "process_cpu.csv").write_text(processes)
+
+    def session(commit, changed, cpu, **step):
+        return {**step, "commit": commit, "tree_changed": changed, "cpu": cpu}
+
+    intel, amd = "Intel(R) Xeon(R) CPU @ 2.20GHz", "AMD EPYC 7B13"
+    evaluated_run("old", processes="returncode,cpu_s,wall_s,start_step\n130,5,5,0\n0,50,50,4096\n")
+    evaluated_run("old_whole", processes="returncode,cpu_s,wall_s,start_step\n0,50,50,0\n")
+    evaluated_run("new", {"resumed": False, "sessions": [session("a" * 40, False, intel, started_at_step=0)]})
+    evaluated_run("moved", {"resumed": True, "sessions": [session("a" * 40, False, intel, started_at_step=0),
+                                                          session("b" * 40, True, amd, resumed_at_step=99)]})
+    evaluated_run("copied", {"resumed": False, "sessions": [session("unknown", "unknown", amd,
+                                                                    started_at_step=0)]})
+    table = tables.provenance_table(tmp_path)
+    assert table.startswith("### What made the grids' runs\n")
+    assert ("| arm_episodic | 5 | aaaaaaa (2), not recorded (2), bbbbbbb with uncommitted changes (1), "
+            f"unknown (1) | {amd} (2), {intel} (2), not recorded (2) | 2 |") in table
+    assert tables.provenance_table(tmp_path / "nothing") == ""  # no grid: no section
+
+
 def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path):
     (tmp_path / "figures").mkdir()
     (tmp_path / "figures" / "t.md").write_text("# T\n\n### A\n\n| a |\n|---|\n| 1 |\n\n### B\n\nb\n")

@@ -66,7 +66,8 @@ def test_logs_reach_the_data_folder_only_through_collect(tmp_path, capsys):
     grid.main(shlex.split(command)[2:])  # the hint's command collects the run
     target = data / "tetris_adaptive" / run_dir.name
     assert sorted(p.name for p in target.iterdir()) == ["args.json", "episodes.csv.gz", "evals.csv", "final.json",
-                                                        "process_cpu.csv", "updates.csv.gz"]
+                                                        "made_by.json", "process_cpu.csv", "updates.csv.gz"]
+    assert (target / "made_by.json").read_bytes() == (run_dir / "made_by.json").read_bytes()
     before = {p.name: p.read_bytes() for p in target.iterdir()}
     # the committed run says 8192 steps; a run folder made with another budget must not replace it
     saved = json.loads((run_dir / "args.json").read_text())
@@ -92,11 +93,33 @@ def test_collect_compacts_a_tetris_grid_even_unfinished(tmp_path, restore_torch_
     target.mkdir(parents=True)
     (target / "episodes.csv.gz").write_bytes(b"stale")  # an earlier whole-log collect of the same run
     grid.collect(run_dir, target, compact_logs=True)
-    assert sorted(p.name for p in target.iterdir()) == ["args.json", "evals.csv", "train.csv", "updates.csv.gz"]
+    assert sorted(p.name for p in target.iterdir()) == ["args.json", "evals.csv", "made_by.json", "train.csv",
+                                                        "updates.csv.gz"]
     games = list(csv.DictReader(open(run_dir / "episodes.csv")))
     blocks = list(csv.DictReader(open(target / "train.csv")))
     assert sum(int(b["games"]) for b in blocks) == len(games) > 0
     assert (target / "evals.csv").read_bytes() == (run_dir / "evals.csv").read_bytes()
+
+
+def test_a_run_folder_with_its_made_by_record_still_matches_its_plan(tmp_path, restore_torch_settings):
+    """made_by.json (what made the run) sits beside args.json, which keeps only the agent's Args: a
+    run, resumed or not, and its collected copy still count as the plan's run."""
+    run_dir, cmd = planned(tmp_path, 1024)
+    run(cmd, run_dir)
+    assert json.loads((run_dir / "made_by.json").read_text())["resumed"] is False
+    assert grid.run_state(run_dir, cmd) == "finished"
+    _, bigger = planned(tmp_path, 2048)
+    assert grid.run_state(run_dir, bigger) == "resume"
+    ppo_adg.main(["--resume", "--run-dir", str(run_dir), "--total-steps", "2048", "--no-progress"])
+    made = json.loads((run_dir / "made_by.json").read_text())
+    assert made["resumed"] is True and made["sessions"][1]["resumed_at_step"] == 1024
+    assert json.loads((run_dir / "args.json").read_text())["resume"] is True  # resume is FREE
+    assert grid.run_state(run_dir, bigger) == "finished"
+    committed = tmp_path / "data" / "tetris_adaptive" / run_dir.name
+    grid.collect(run_dir, committed)
+    assert (committed / "made_by.json").read_bytes() == (run_dir / "made_by.json").read_bytes()
+    assert grid.committed_state(committed, bigger) == "finished"
+    grid.check_collect(run_dir, committed, force=False)  # the same run: no refusal
 
 
 def test_device_reaches_the_commands_without_making_other_runs(tmp_path):
