@@ -14,6 +14,8 @@ The goals of issue 37 (item 3), fixed before the search ran, checked per candida
   and gamma = 0.75 at least 10x the straight line on both seeds;
 * episodic: the best >= 0.85 success, and gamma = 0.5 above the straight line;
 * every seed takes off (arm_search.took_off) in the first third of its budget;
+(A `_nocut` candidate, whole training episodes on the continuing arm, shares the episodic runs of
+the candidate without the suffix: the cut never acted on the episodic arm.)
 * within 60 core-minutes of training per run, at most 1.5x today's cost per env step (today's
   learner: the issue 25 search's runs of today's defaults, wsher (episodic) and wsher_t200
   (continuing) at gamma 0.98, on the same kind of machine).
@@ -136,7 +138,11 @@ def goals(numbers):
     candidates = list(dict.fromkeys([k[0] for k in (*episodic, *continuing)]))
     table = {}
     for candidate in candidates:
-        mine = {task: {k: v for k, v in numbers[task].items() if k[0] == candidate}
+        # the training cut acts on the continuing arm only: a _nocut candidate's episodic runs
+        # are those of the candidate without it
+        episodic_name = candidate.replace("_nocut", "")
+        names = {"search37_arm_continuing": candidate, "search37_arm_episodic": episodic_name}
+        mine = {task: {k: v for k, v in numbers[task].items() if k[0] == names[task]}
                 for task in numbers}
         row = {}
         cont = mine["search37_arm_continuing"]

@@ -186,6 +186,18 @@ GRIDS = {
                                   # (wsher_t200's own flag comes later and wins)
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000", "--max-episode-steps", "5000"]),
+    # the pilot of the arm grids on the paper's regime (issue 37): sac_adg.py's defaults (the
+    # scale and learner the search chose: the search's fix_nocut, whole training episodes), one
+    # seed, the search's evaluations; pilot.py borrows the settings the search ran with the same
+    # learner (episodic 0.98 and 0.5, continuing 0.75, 0.9 and 0.99: seed 1 of fix / fix_nocut)
+    "pilot37_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
+                                 gammas=["adaptive", "0.5", "0.8", "0.98"],
+                                 args=["--eval-every", "25000", "--eval-episodes", "50"]),
+    "pilot37_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                   total_steps=300_000,
+                                   gammas=["adaptive", "increasing", "0.5", "0.75", "0.9", "0.99"],
+                                   args=["--eval-every", "25000", "--eval-episodes", "10",
+                                         "--eval-max-steps", "5000"]),
     # the learner search on the issue 37 scale (figures/arm_search37.py tabulates it): main
     # settings 0.98 (episodic) and 0.75 (continuing) for every candidate; 0.5 (episodic), 0.9 and
     # 0.99 (continuing: the grid's high settings, which price a collision's lost future the most)
