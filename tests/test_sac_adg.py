@@ -751,8 +751,9 @@ def learning_summary(run_dir):
 @pytest.mark.slow
 def test_fixed_098_learns_the_episodic_arm_with_goals_anywhere(tmp_path):
     """The default learner (hindsight copies, workspace observation) at gamma = 0.98 on the
-    paper's goals: greedy success on 50 evaluation episodes at 40k steps reaches half of issue
-    25's goal of 0.85 (seed 1 of the search reached 0.60 there; the straight line scores 0.50)."""
+    paper's goals: greedy success on 50 evaluation episodes at 40k steps reaches half of the
+    episodic goal of 0.85 (on the beta = 0.8 scale the issue 37 search's seed 1 scored 0.94 at 25k
+    and 0.98 at 50k; the straight line 0.38 on its evaluation episodes)."""
     p = run("--gamma", "0.98", "--seed", "1", "--env-id", "PlanarArm-v0", "--no-progress", "--run-dir",
             str(tmp_path / "f"), "--total-steps", "40000", "--eval-every", "40000",
             "--eval-episodes", "50", timeout=4 * 3600)
@@ -760,6 +761,25 @@ def test_fixed_098_learns_the_episodic_arm_with_goals_anywhere(tmp_path):
     evals = rows(tmp_path / "f" / "evals.csv")
     success = np.mean([int(r["goal_reached"]) for r in evals])
     assert len(evals) == 50 and success >= 0.85 / 2, success
+
+
+@pytest.mark.slow
+def test_fixed_099_reaches_half_the_continuing_goal(tmp_path):
+    """The default learner at gamma = 0.99, seed 1, on the continuing arm: its eval score at 150k
+    steps (the mean of its evaluations in the last 20%: 125k and 150k, 10 whole episodes each)
+    reaches half of issue 37's goal, 12.5% of the grid planner's paths on the same evaluation
+    episodes (the planner's committed row, figures/references.py; the issue 37 search's run of
+    this command scored 44.6 there, the planner 252.4)."""
+    planner_log = (ROOT / "figures" / "data" / "search37_arm_continuing" / "references"
+                   / "grid_planner__s1.csv")
+    planner = np.mean([int(r["paths"]) for r in rows(planner_log)])
+    p = run("--gamma", "0.99", "--seed", "1", "--env-id", "PlanarArmContinuing-v0", "--no-progress",
+            "--run-dir", str(tmp_path / "c"), "--total-steps", "150000", "--eval-every", "25000",
+            "--eval-episodes", "10", "--eval-max-steps", "5000", timeout=4 * 3600)
+    assert p.returncode == 0, p.stderr
+    evals = rows(tmp_path / "c" / "evals.csv")
+    last = [int(r["paths"]) for r in evals if int(r["global_step"]) > 0.8 * 150_000]
+    assert len(last) == 20 and np.mean(last) >= 0.125 * planner, (np.mean(last), planner)
 
 
 @pytest.mark.slow
