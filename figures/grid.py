@@ -126,9 +126,12 @@ GRIDS = {
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
                    # 3 evaluations (150 games) in a run's last 20%
                    args=["--eval-every", "500000"]),
-    # the arm grids of issue 26: sac_adg.py's defaults (the arm-learner search's learner), the
-    # paper's goals anywhere, budgets from pilot_planning_*; the near-goal grids they replace are
-    # in figures/data/earlier/near_goals/
+    # the arm grids: sac_adg.py's defaults, the paper's goals anywhere. Their committed logs
+    # (figures/data/arm_*) are issue 26's, made on the earlier scale (beta 0.15) with the copies
+    # that chained arrivals and the continuing 200-step cut, budgets from pilot_planning_*; today's
+    # defaults (beta 0.8, the fixed copies, whole training episodes) make other runs, so
+    # --skip-committed reruns them, with the budgets pilot37_* gives; the near-goal grids are in
+    # figures/data/earlier/near_goals/
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=150_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
                          # 50 start/goal pairs, 3 evaluations (150 episodes) in a run's last 20%
