@@ -21,6 +21,8 @@ the candidate without the suffix: the cut never acted on the episodic arm.)
   (continuing) at gamma 0.98, on the same kind of machine).
 """
 import argparse
+import csv
+import gzip
 from pathlib import Path
 
 import matplotlib
@@ -193,6 +195,57 @@ def goals(numbers):
     return table
 
 
+def path_endings(folder):
+    """What ends the continuing paths, per run: over training's last third (the sampled policy)
+    and over the evaluations in the last 20% of steps (greedy), the paths completed, the share of
+    attempted paths (completed, or cut by a collision) that a collision cut, and the steps per
+    completed path. Reads episodes.csv.gz and evals.csv; the reference controllers' rows their
+    evaluation episodes (references/, the same episodes as the runs' evaluations)."""
+    lines = ["### What ends the continuing paths", "",
+             "Per attempted path (a completed one, or the one a collision cut), the share a "
+             "collision ended, and the steps per completed path: in training's last third (the "
+             "policy as it trains, sampled actions) and in the evaluations of the eval score "
+             "(greedy). A collision ends the episode, so the paths per evaluation episode are "
+             "about 1 / the greedy collision share.", "",
+             "| run | training: paths | training: collision per path | training: steps per path "
+             "| greedy: episodes | greedy: ending in a collision | greedy: collision per path "
+             "| greedy: steps per path |",
+             "|---|---|---|---|---|---|---|---|"]
+    runs = sorted(run for run in Path(folder).iterdir()
+                  if "__s" in run.name and (run / "episodes.csv.gz").exists())
+    for run in runs:
+        with gzip.open(run / "episodes.csv.gz", "rt", newline="") as f:
+            episodes = list(csv.DictReader(f))
+        last_step = max(int(row["global_step"]) for row in episodes)
+        late = [row for row in episodes if int(row["global_step"]) > 2 * last_step / 3]
+        train = path_counts(late)
+        by_step = arm_search.read_evals(run)
+        eval_steps = [step for step in by_step if step >= 0.8 * max(by_step)]
+        greedy_rows = [row for step in eval_steps for row in by_step[step]]
+        greedy = path_counts(greedy_rows)
+        lines.append(f"| {run.name} | {train[0]} | {train[1]:.1%} | {train[2]:.1f} "
+                     f"| {len(greedy_rows)} | {greedy[3]:.0%} | {greedy[1]:.1%} "
+                     f"| {greedy[2]:.1f} |")
+    for reference in sorted((Path(folder) / "references").glob("*.csv")):
+        with open(reference, newline="") as f:
+            rows = list(csv.DictReader(f))
+        counts = path_counts(rows)
+        name = reference.stem.replace("__s", ", seed ").replace("_", " ")
+        lines.append(f"| {name} | | | | {len(rows)} | {counts[3]:.0%} | {counts[1]:.1%} "
+                     f"| {counts[2]:.1f} |")
+    return lines + [""]
+
+
+def path_counts(rows):
+    """(completed paths, collision share per attempted path, steps per completed path, share of
+    the episodes ending in a collision) of episode rows (episodes.csv or evals.csv)."""
+    paths = sum(int(row["paths"]) for row in rows)
+    collisions = sum(int(row["collision"]) for row in rows)
+    steps = sum(int(row["length"]) for row in rows)
+    attempted = max(paths + collisions, 1)
+    return paths, collisions / attempted, steps / max(paths, 1), collisions / max(len(rows), 1)
+
+
 def figure(data, out):
     """Greedy score against core-minutes of training, a column per task."""
     fig, axes = plt.subplots(1, len(TASKS), figsize=(12, 4.8), squeeze=False)
@@ -253,6 +306,9 @@ def main(argv=None):
                                        today_cost(options.data, task))
         data[task] = (runs, refs)
         lines += rows + [""]
+    continuing = options.data / "search37_arm_continuing"
+    if continuing.is_dir():
+        lines += path_endings(continuing)
     table = goals(numbers)
     if table:
         names = list(next(iter(table.values())))

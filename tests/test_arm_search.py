@@ -90,3 +90,31 @@ def test_older_runs_get_the_defaults_they_were_made_with_back():
     new = vars(sac_adg.Args())
     assert json.loads(references.run_args(new).env_kwargs) == {}
     assert references.run_args(new).her_relabels is None
+
+
+def test_path_endings_count_collisions_per_attempted_path(tmp_path):
+    import arm_search37
+    import gzip
+    run = tmp_path / "PlanarArmContinuing-v0__fixed0.99__fix_nocut__s1"
+    run.mkdir()
+    # training: 300 steps; the last third (after step 200) holds one episode of 9 paths and a
+    # collision in 50 steps
+    with gzip.open(run / "episodes.csv.gz", "wt", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["global_step", "episode_return", "length", "goal_reached", "collision",
+                         "paths"])
+        writer.writerow([100, -1, 100, 0, 1, 0])
+        writer.writerow([250, 17, 50, 1, 1, 9])
+        writer.writerow([300, 6, 50, 1, 0, 3])
+    with open(run / "evals.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(EVAL_COLUMNS)
+        writer.writerow([100, 0, -1, 0, 1, 0, 10, False, 1])  # before the last 20%: left out
+        writer.writerow([300, 0, 7, 1, 1, 4, 40, False, 3])
+        writer.writerow([300, 1, 8, 1, 0, 4, 40, True, 3])
+    lines = arm_search37.path_endings(tmp_path)
+    row = [line for line in lines if line.startswith(f"| {run.name}")][0]
+    cells = [cell.strip() for cell in row.strip("|").split("|")]
+    # training: 12 paths, 1 collision in 13 attempts, 100 steps / 12 paths; greedy: 2 episodes,
+    # 1 ending in a collision, 1 in 9 attempts, 80 steps / 8 paths
+    assert cells[1:] == ["12", "7.7%", "8.3", "2", "50%", "11.1%", "10.0"]
