@@ -6,23 +6,21 @@
     python ppo_adg.py --gamma 0.99 --env-id CartPole-v1 --num-envs 4 --num-minibatches 4
 
 Read it beside Algorithm A1 (paper, Appendix A): the arguments, the equations (Eq. 12, 13, 18,
-23), the networks, the envs, the PPO step (Eq. 16, 17), then `train`, whose loop follows A1 line
-by line. Run management (folders, logs, checkpoints, signals) is in run_folder.py.
-`python play.py RUN_FOLDER` watches a trained agent play.
+23), the networks, the envs, the rollout and the PPO step (Eq. 16, 17), then `train`, whose loop
+follows A1 line by line. Run management (folders, logs, checkpoints, signals, the progress bar)
+is in run_folder.py. `python play.py RUN_FOLDER` watches a trained agent play.
 """
 import functools
 import math
-import os
 from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
-from tqdm import tqdm
 
 import run_folder
-from run_folder import RunFolder, Stopwatch, UserError, arg, evaluation_due, flag, parse_gamma
+from run_folder import RunFolder, UserError, arg, check_device, check_sizes, parse_gamma, seed_torch
 
 AGENT = "ppo_adg"
 
@@ -30,78 +28,55 @@ AGENT = "ppo_adg"
 @dataclass
 class Args:
     gamma: str = arg("adaptive", "'adaptive' (Algorithm A1), 'increasing' (Eq. 23) or a fixed "
-                                 "discount in (0, 1)")
-    seed: int = arg(1, "seed of torch, numpy and the envs")
+                                 "discount in (0, 1)", check=parse_gamma)
+    seed: int = arg(1, "seed of torch, numpy and the envs", at_least=0, at_most=2**31 - 1)
     env_id: str = arg("Tetris-v0", "Gymnasium id with a Discrete action space")
     total_steps: int | None = arg(2_000_000, "env steps over all envs, rounded up to whole "
-                                             "updates (resume: the run's own)")
-    num_envs: int = arg(64, "parallel envs (the paper's parallel agents)")
-    num_steps: int = arg(128, "rollout length per env and update (T of Eq. 18)")
-    lr: float = arg(1e-3, "Adam learning rate (actor and critics)")
-    update_epochs: int = arg(4, "passes over each rollout")
-    num_minibatches: int = arg(16, "minibatches per pass")
-    clip_coef: float = arg(0.2, "PPO clip epsilon of Eq. 16")
-    ent_coef: float = arg(0.01, "entropy bonus (not in Eq. 16)")
-    vf_coef: float = arg(0.5, "weight of the critic losses")
-    max_grad_norm: float = arg(0.5, "gradient-norm clip, per network (not in the paper)")
-    gae_lambda: float = arg(1.0, "1.0 is Eq. 18; < 1 uses GAE(lambda)")
+                                             "updates (resume: the run's own)", positive=True)
+    num_envs: int = arg(64, "parallel envs (the paper's parallel agents)", positive=True)
+    num_steps: int = arg(128, "rollout length per env and update (T of Eq. 18)", positive=True)
+    lr: float = arg(1e-3, "Adam learning rate (actor and critics)", positive=True)
+    update_epochs: int = arg(4, "passes over each rollout", positive=True)
+    num_minibatches: int = arg(16, "minibatches per pass", positive=True)
+    clip_coef: float = arg(0.2, "PPO clip epsilon of Eq. 16", positive=True)
+    ent_coef: float = arg(0.01, "entropy bonus (not in Eq. 16)", at_least=0)
+    vf_coef: float = arg(0.5, "weight of the critic losses", positive=True)
+    max_grad_norm: float = arg(0.5, "gradient-norm clip, per network (not in the paper)",
+                               positive=True)
+    gae_lambda: float = arg(1.0, "1.0 is Eq. 18; < 1 uses GAE(lambda)", at_least=0, at_most=1)
     critic_target: str = arg("td", "'td': Eq. 17's r + gamma_i V(s'); 'mc' (ablation): A1 line "
-                                   "5's G_t(gamma_i)")
+                                   "5's G_t(gamma_i)", choices=("td", "mc"))
     net: str = arg("auto", "'columns' (Tetris: Conv1d across the board's columns), 'mlp', or "
-                           "'auto': columns on Tetris, mlp elsewhere")
+                           "'auto': columns on Tetris, mlp elsewhere",
+                   choices=("auto", "columns", "mlp"))
     hidden: str = arg("64,64", "channels (columns) or hidden layer sizes (mlp) of the actor and "
-                               "of each critic")
+                               "of each critic", check=check_sizes)
     gamma1_init: float = arg(0.5, "adaptive: initial gamma1 (lower bound); increasing: start")
     gamma2_init: float = arg(0.99, "adaptive: initial gamma2 (upper bound); increasing: cap")
-    c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)")
+    c: float = arg(0.01, "step size c of the adaptive rule (Eq. 12)", positive=True)
     max_episode_steps: int | None = arg(None, "time limit per game (None: the env's; Tetris "
-                                              "has none)")
-    eval_every: int = arg(1_000_000, "env steps between greedy evaluations (0: none)")
-    eval_episodes: int = arg(50, "games per evaluation, on boards seeded apart from training")
-    eval_max_steps: int = arg(10_000, "cap on an evaluation game's length")
+                                              "has none)", positive=True)
+    eval_every: int = arg(1_000_000, "env steps between greedy evaluations (0: none)",
+                          at_least=0)
+    eval_episodes: int = arg(50, "games per evaluation, on boards seeded apart from training",
+                             positive=True)
+    eval_max_steps: int = arg(10_000, "cap on an evaluation game's length", positive=True)
     runs_root: str = arg("runs", "folder of the run folders")
     run_dir: str | None = arg(None, "run folder (None: RUNS_ROOT/<env>__<mode>__s<seed>)")
     resume: bool = arg(False, "continue the run in the run folder from its checkpoint")
     checkpoint_minutes: float = arg(5.0, "minutes between checkpoints (also saved at Ctrl-C, "
-                                         "SIGTERM and the end)")
-    torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)")
+                                         "SIGTERM and the end)", positive=True)
+    torch_threads: int = arg(1, "torch intra-op threads (1 keeps runs reproducible and cheap)",
+                             positive=True)
     device: str = arg("cpu", "'cpu', or 'cuda' for a GPU (results differ from cpu's in the "
-                             "last digits)")
+                             "last digits)", choices=("cpu", "cuda"), check=check_device)
     progress: bool = arg(True, "a tqdm progress bar")
 
 
-CHOICES = {"critic_target": ("td", "mc"), "net": ("auto", "columns", "mlp"),
-           "device": ("cpu", "cuda")}
-POSITIVE = ("total_steps", "num_envs", "num_steps", "update_epochs", "num_minibatches",
-            "max_episode_steps", "lr", "clip_coef", "vf_coef", "max_grad_norm", "c",
-            "eval_episodes", "eval_max_steps", "checkpoint_minutes", "torch_threads")
-
-
-def check_args(args):
-    """Raise UserError naming the first bad argument, so that a run never starts on one."""
-    parse_gamma(args.gamma)
-    if not 0 <= args.seed < 2**31:
-        raise UserError(f"--seed must be an integer in [0, 2**31), got {args.seed}")
-    for name, allowed in CHOICES.items():
-        if getattr(args, name) not in allowed:
-            raise UserError(f"{flag(name)} must be one of {', '.join(allowed)}, "
-                            f"got {getattr(args, name)!r}")
-    if args.device == "cuda" and not torch.cuda.is_available():
-        raise UserError(f"--device cuda: torch sees no CUDA device (torch {torch.__version__})")
-    sizes = str(args.hidden).split(",")
-    if not all(size.strip().isdigit() and int(size) > 0 for size in sizes):
-        raise UserError(f"--hidden must be comma-separated positive integers like 64,64, "
-                        f"got {args.hidden!r}")
-    if args.total_steps is None:
-        raise UserError("--total-steps must be given for a new run")
-    for name in POSITIVE:
-        value = getattr(args, name)
-        if value is not None and not 0 < value < math.inf:  # nan fails too; None: the env's
-            raise UserError(f"{flag(name)} must be > 0, got {value}")
+def check_relations(args):
+    """The checks that relate two flags (each flag's own range is declared in Args)."""
     if (args.num_envs * args.num_steps) % args.num_minibatches != 0:
         raise UserError("--num-envs * --num-steps must be divisible by --num-minibatches")
-    if not (args.ent_coef >= 0 and args.eval_every >= 0 and 0 <= args.gae_lambda <= 1):
-        raise UserError("need --ent-coef >= 0, --eval-every >= 0 and 0 <= --gae-lambda <= 1")
     if not 0 < args.gamma1_init <= args.gamma2_init < 1:
         raise UserError("need 0 < --gamma1-init <= --gamma2-init < 1")
 
@@ -140,7 +115,8 @@ def increase_discount(gamma, final=0.99):
 
 
 def advantages(rewards, values, last_value, terminated, gamma, lam=1.0, cut_values=None):
-    """Eq. 18 (A1 lines 5-6) on a (T, N) rollout, in float64:
+    """Eq. 18 (A1 lines 5-6) on a (T, N) rollout, in float64, with r_t = rewards[t], the reward
+    of step t (the paper's r_{t+1}):
 
         A_t(gamma) = r_t + gamma r_{t+1} + ... + gamma^{T-1-t} r_{T-1} + gamma^{T-t} V(s_T) - V(s_t)
 
@@ -157,9 +133,9 @@ def advantages(rewards, values, last_value, terminated, gamma, lam=1.0, cut_valu
     next_value = np.asarray(last_value, np.float64)
     running = 0.0
     for t in reversed(range(len(rewards))):
-        # departs from Eq. 18: V(s_T) is discounted by gamma^{T-t}, not the printed
-        # gamma^{T-1-t}, since the sum holds all T - t rewards from s_t on (T = 3, gamma = 0.5,
-        # r = (1, 3, 5), V(s_T) = 7: A_0 + V(s_0) = 4.625 here, 4.25 by the printed formula)
+        # departs from Eq. 18: the sum holds all T - t rewards from s_t, up to rewards[T-1] (the
+        # paper's r_T), where the printed sum stops one reward short, at its r_{T-1}; V(s_T) so
+        # weighs gamma^{T-t}, not the printed gamma^{T-1-t} (docs/departures.md: 4.625, not 4.25)
         td_error = rewards[t] + gamma * not_done[t] * next_value - values[t]
         running = td_error + gamma * lam * not_done[t] * running
         adv[t] = running
@@ -167,22 +143,56 @@ def advantages(rewards, values, last_value, terminated, gamma, lam=1.0, cut_valu
     return adv
 
 
+class Rollout:
+    """A1 line 4's M = T * N samples, one row per step t, one column per env; critic i's are
+    values[i], cut_values[i] and last_values[i] (critic 2's while it trains)."""
+
+    def __init__(self, T, N, obs_space):
+        self.obs = np.zeros((T, N) + obs_space.shape, obs_space.dtype)
+        self.actions = np.zeros((T, N), np.int64)
+        self.logprobs = np.zeros((T, N), np.float32)  # log pi_phi_old(a_t | s_t)
+        self.rewards = np.zeros((T, N))
+        self.dones = np.zeros((T, N), bool)  # step t ended env n's game (game over or cut)
+        self.values = np.zeros((2, T, N), np.float32)  # V_psi_i(s_t)
+        self.cut_values = np.zeros((2, T, N), np.float32)  # V_psi_i(final obs) at a time limit
+        self.last_values = np.zeros((2, N), np.float32)  # V_psi_i(s_T)
+
+
+def advantage(rollout, i, gamma, lam):
+    """A_t(gamma) of Eq. 18 (GAE(lam) for lam < 1) from critic i's values on the rollout."""
+    return advantages(rollout.rewards, rollout.values[i], rollout.last_values[i], rollout.dones,
+                      gamma, lam, rollout.cut_values[i])
+
+
+def td_errors(rollout, i, gamma):
+    """Critic i's one-step TD errors r_t + gamma V_psi_i(s_{t+1}) - V_psi_i(s_t) (Eq. 13, 17)."""
+    return advantage(rollout, i, gamma, 0.0)
+
+
+def critic_target(rollout, i, gamma, args):
+    """Critic i's regression target: Eq. 17's r_t + gamma V_psi_i(s_{t+1}) (--critic-target td),
+    or A1 line 5's G_t(gamma) (mc, the ablation)."""
+    if args.critic_target == "td":
+        return td_errors(rollout, i, gamma) + rollout.values[i]
+    return advantage(rollout, i, gamma, args.gae_lambda) + rollout.values[i]
+
+
 # ---- networks: the policy phi and the critics psi_1, psi_2 --------------------------------------
+def layer_init(layer, gain=np.sqrt(2)):
+    """CleanRL's init: orthogonal weights of the given gain, zero biases."""
+    nn.init.orthogonal_(layer.weight, gain)
+    nn.init.zeros_(layer.bias)
+    return layer
+
+
 def mlp(in_dim, hidden, out_dim, out_gain):
-    """A tanh MLP on the flattened observation, with CleanRL's orthogonal init."""
-    sizes = [in_dim, *hidden, out_dim]
+    """A tanh MLP on the flattened observation."""
+    sizes = [in_dim, *hidden]
     layers = [nn.Flatten()]
-    for i in range(len(sizes) - 1):
-        linear = nn.Linear(sizes[i], sizes[i + 1])
-        last = i == len(sizes) - 2
-        if last:
-            nn.init.orthogonal_(linear.weight, out_gain)
-        else:
-            nn.init.orthogonal_(linear.weight, np.sqrt(2))
-        nn.init.zeros_(linear.bias)
-        layers.append(linear)
-        if not last:
-            layers.append(nn.Tanh())
+    for size_in, size_out in zip(sizes, sizes[1:]):
+        layers.append(layer_init(nn.Linear(size_in, size_out)))
+        layers.append(nn.Tanh())
+    layers.append(layer_init(nn.Linear(sizes[-1], out_dim), out_gain))
     return nn.Sequential(*layers)
 
 
@@ -209,13 +219,10 @@ class ColumnNet(nn.Module):
             self.head = nn.Conv1d(widths[-1], 4, 2)
         else:
             self.head = nn.Linear(widths[-1] * cols, 1)
-        for layer in self.modules():  # CleanRL's init, as mlp()
-            if isinstance(layer, (nn.Linear, nn.Conv1d)):
-                if layer is self.head:
-                    nn.init.orthogonal_(layer.weight, out_gain)
-                else:
-                    nn.init.orthogonal_(layer.weight, np.sqrt(2))
-                nn.init.zeros_(layer.bias)
+        for layer in self.modules():  # initialised once all are built, the head (built last) last
+            if isinstance(layer, (nn.Linear, nn.Conv1d)) and layer is not self.head:
+                layer_init(layer)
+        layer_init(self.head, out_gain)
 
     def forward(self, x):
         """(B, 2, rows, cols) -> (B, 36) logits, or (B, 1) values."""
@@ -246,9 +253,11 @@ def make_net(args, obs_shape, out_dim):
 
 
 def sample_actions(logits):
-    """An action per row of logits, and its log-probability. Inverse-CDF sampling (one uniform
-    draw against the cumulative probabilities) costs a third of torch.multinomial's time."""
+    """An action per row of logits, and its log-probability, by inverse-CDF sampling: one uniform
+    draw against the cumulative probabilities."""
     logprobs = torch.log_softmax(logits, -1)
+    # not torch.distributions.Categorical: from the same seed it draws other actions, so every
+    # run's logs would change, and it is 6x slower at (64, 36), 294 us against 47 (docs/agents.md)
     uniform = torch.rand(len(logits), 1, device=logits.device)
     below = logprobs.exp().cumsum(-1) < uniform
     n_actions = logits.shape[-1]
@@ -293,9 +302,6 @@ LOG_COLUMNS = {
     "evals": ["global_step", "episode", "episode_return", "lines", "length", "capped",
               "train_cpu_s"],
 }
-EPISODE_COLUMNS = LOG_COLUMNS["episodes"]
-UPDATE_COLUMNS = LOG_COLUMNS["updates"]
-EVAL_COLUMNS = LOG_COLUMNS["evals"]
 EVAL_SEED = 1_000_000  # evaluation game k is seeded seed + EVAL_SEED + k: never a training board
 
 
@@ -329,8 +335,8 @@ def initial_discounts(mode, args):
 
 def finished_games(episode, reward, done, info):
     """Add one vector step to `episode` (each env's return, lines and length so far); return
-    [(env index, (return, lines, length))] of the games that ended, and zero their rows.
-    Tetris reports a game's last lines in info["final_info"] (the reset zeroes info["lines"])."""
+    [(env index, {"episode_return", "lines", "length"})] of the games that ended, and zero their
+    rows. Tetris reports a game's last lines in info["final_info"] (the reset zeroes them)."""
     lines = info.get("lines", np.zeros(len(done), np.int64))
     final_info = info.get("final_info", {})
     if "lines" in final_info:
@@ -338,7 +344,8 @@ def finished_games(episode, reward, done, info):
     episode += np.stack([reward, lines, np.ones(len(done))], axis=1)
     ended = []
     for i in np.flatnonzero(done):
-        game = (float(episode[i, 0]), int(episode[i, 1]), int(episode[i, 2]))
+        game = dict(episode_return=float(episode[i, 0]), lines=int(episode[i, 1]),
+                    length=int(episode[i, 2]))
         ended.append((i, game))
     episode[done] = 0.0
     return ended
@@ -346,9 +353,10 @@ def finished_games(episode, reward, done, info):
 
 @torch.no_grad()
 def evaluate(actor, args):
-    """(return, lines, length, capped) of --eval-episodes greedy games (the most probable action),
-    one per env, on boards seeded apart from training, each cut at --eval-max-steps (or a
-    shorter time limit). Draws none of training's random numbers."""
+    """--eval-episodes greedy games (the most probable action), one per env, on boards seeded
+    apart from training, each cut at --eval-max-steps (or a shorter time limit). Returns
+    evals.csv's rows ({"episode", "episode_return", "lines", "length", "capped"}) and their
+    summary in words. Draws none of training's random numbers."""
     limit = args.eval_max_steps
     for other_limit in (args.max_episode_steps, gym.spec(args.env_id).max_episode_steps):
         if other_limit:
@@ -364,20 +372,49 @@ def evaluate(actor, args):
         for i, game in finished_games(episode, reward, terminated | truncated, info):
             if i not in games:  # each env's first game only
                 capped = bool(truncated[i] and not terminated[i])
-                games[i] = (*game, capped)
+                games[i] = dict(episode=int(i), **game, capped=capped)
     envs.close()
-    return [games[i] for i in range(args.eval_episodes)]
+    rows = [games[i] for i in range(args.eval_episodes)]
+    mean_lines = np.mean([row["lines"] for row in rows])
+    return rows, f"{mean_lines:.2f} greedy lines per game"
 
 
-# ---- A1 line 15: the PPO step -------------------------------------------------------------------
-@dataclass
-class Batch:
-    """A rollout flattened to T * N rows, on the device."""
-    obs: torch.Tensor
-    actions: torch.Tensor
-    logprobs: torch.Tensor  # log pi_phi_old(a_t | s_t)
-    adv1: torch.Tensor  # A_t(gamma1), Eq. 18
-    targets: list  # each training critic's regression target (Eq. 17)
+# ---- A1 line 4: the rollout; A1 line 15: the PPO step ----------------------------------------
+@torch.no_grad()
+def sample_rollout(envs, actor, critics, state, rollout, run, device):
+    """A1 line 4: T steps of the N envs with the current policy into `rollout`, with the values
+    of the critics in use; each finished game is a row of episodes.csv."""
+    T, N = rollout.rewards.shape
+    for t in range(T):
+        rollout.obs[t] = state.next_obs
+        obs = torch.as_tensor(state.next_obs, dtype=torch.float32, device=device)
+        action, logprob = sample_actions(actor(obs))
+        rollout.logprobs[t] = logprob.cpu().numpy()
+        for i, critic in enumerate(critics):
+            rollout.values[i, t] = value_of(critic, obs, device)
+        action = action.cpu().numpy()
+        rollout.actions[t] = action
+        state.next_obs, reward, terminated, truncated, info = envs.step(action)
+        rollout.rewards[t] = reward
+        rollout.dones[t] = terminated | truncated
+        rollout.cut_values[:, t] = 0.0
+        cut = np.flatnonzero(truncated & ~terminated)
+        if len(cut) > 0:  # a time limit is not a game over: bootstrap at the cut
+            final_obs = np.stack(info["final_obs"][cut])
+            for i, critic in enumerate(critics):
+                rollout.cut_values[i, t, cut] = value_of(critic, final_obs, device)
+        state.global_step += N
+        for _env, game in finished_games(state.episode, reward, rollout.dones[t], info):
+            run.log("episodes", global_step=state.global_step, **game)
+    for i, critic in enumerate(critics):
+        rollout.last_values[i] = value_of(critic, state.next_obs, device)  # V_psi_i(s_T)
+
+
+def critics_in_use(critic1, critic2, state):
+    """Both critics while Eq. 12 runs; critic 1 alone once gamma1 has met gamma2."""
+    if state.adapting:
+        return [critic1, critic2]
+    return [critic1]
 
 
 def flatten(array, device, dtype=torch.float32):
@@ -386,31 +423,38 @@ def flatten(array, device, dtype=torch.float32):
     return torch.as_tensor(array.reshape((rows,) + array.shape[2:]), dtype=dtype, device=device)
 
 
-def ppo_update(actor, critics, optimizer, batch, np_rng, args):
-    """A1 line 15: --update-epochs passes over the batch in minibatches, each one gradient step
-    on Eq. 16's clipped objective (as a loss) and the critics' squared errors (Eq. 17).
-    Returns updates.csv's policy_loss, value_loss1, value_loss2 ('' while critic 2 does not
-    train), entropy and approx_kl, each a mean over the minibatches."""
-    batch_size = len(batch.actions)
+
+def ppo_update(actor, critics, optimizer, rollout, adv1, targets, np_rng, args):
+    """A1 line 15: --update-epochs passes over the rollout's M rows in minibatches, each one
+    gradient step on Eq. 16's clipped objective for adv1 = A_t(gamma1) (as a loss) and on each
+    critic's squared error to its target (Eq. 17). Returns {updates.csv column: its mean over
+    the minibatches}: policy_loss, value_loss1, value_loss2 (while critic 2 trains), entropy
+    and approx_kl."""
+    obs_all = flatten(rollout.obs, args.device)
+    actions = flatten(rollout.actions, args.device, torch.int64)
+    old_logprobs = flatten(rollout.logprobs, args.device)  # log pi_phi_old(a_t | s_t)
+    adv1 = flatten(adv1, args.device)
+    targets = [flatten(target, args.device) for target in targets]
+    batch_size = len(actions)
     minibatch_size = batch_size // args.num_minibatches
     losses = []
     for _epoch in range(args.update_epochs):
-        order = torch.as_tensor(np_rng.permutation(batch_size), device=batch.actions.device)
+        order = torch.as_tensor(np_rng.permutation(batch_size), device=args.device)
         for indices in order.split(minibatch_size):
-            obs = batch.obs[indices]
+            obs = obs_all[indices]
             logprobs_all = torch.log_softmax(actor(obs), -1)
-            logprob = logprobs_all.gather(1, batch.actions[indices, None]).squeeze(1)
-            log_ratio = logprob - batch.logprobs[indices]
+            logprob = logprobs_all.gather(1, actions[indices, None]).squeeze(1)
+            log_ratio = logprob - old_logprobs[indices]
             ratio = log_ratio.exp()  # rho_t(phi) of Eq. 16
             entropy = -(logprobs_all.exp() * logprobs_all).sum(-1).mean()
-            adv = batch.adv1[indices]
+            adv = adv1[indices]
             # departs from Eq. 16: A(gamma1) is normalised per minibatch, as CleanRL's PPO does
             # (Eq. 12 compares the raw means)
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
             clipped_ratio = ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef)
             policy_loss = torch.max(-adv * ratio, -adv * clipped_ratio).mean()  # Eq. 16
             value_losses = []
-            for critic, target in zip(critics, batch.targets):
+            for critic, target in zip(critics, targets):
                 value = critic(obs).squeeze(-1)
                 value_losses.append(0.5 * ((value - target[indices]) ** 2).mean())  # Eq. 17
             # departs from Eq. 16: an entropy bonus joins the objective (CleanRL's PPO); the
@@ -423,38 +467,31 @@ def ppo_update(actor, critics, optimizer, batch, np_rng, args):
                 nn.utils.clip_grad_norm_(net.parameters(), args.max_grad_norm)
             optimizer.step()
             approx_kl = ((ratio - 1) - log_ratio).mean()  # Schulman's k3 estimator, logged only
-            row = [policy_loss.item()]
-            for value_loss in value_losses:
-                row.append(value_loss.item())
-            row.append(entropy.item())
-            row.append(approx_kl.item())
-            losses.append(row)
-    means = np.mean(losses, axis=0).tolist()
-    if len(critics) == 1:
-        means.insert(2, "")  # no value_loss2: critic 2 does not train
-    return means
+            value_loss_items = [value_loss.item() for value_loss in value_losses]
+            losses.append([policy_loss.item(), *value_loss_items, entropy.item(),
+                           approx_kl.item()])
+    value_names = [f"value_loss{i + 1}" for i in range(len(critics))]
+    names = ["policy_loss", *value_names, "entropy", "approx_kl"]
+    return dict(zip(names, np.mean(losses, axis=0).tolist()))
 
 
 # ---- training: Algorithm A1 ---------------------------------------------------------------------
 def open_run(args):
     """This agent's RunFolder (run_folder.py): a new run, or the resumed one."""
-    return RunFolder(args, AGENT, LoopState, check_args, LOG_COLUMNS)
+    return RunFolder(args, AGENT, LoopState, check_relations, LOG_COLUMNS)
 
 
 def train(args):
     """Algorithm A1 (adaptive), or PPO with a fixed or Eq. 23 discount; returns final.json."""
     run = open_run(args)
-    args = run.args
+    args = run.args  # the arguments in force: a resume's are the run's own (run_folder.py)
+    seed_torch(args.seed, args.torch_threads)
     mode = parse_gamma(args.gamma)
-    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")  # deterministic cuBLAS, on a GPU
-    torch.set_num_threads(args.torch_threads)
-    torch.use_deterministic_algorithms(True)
-    torch.manual_seed(args.seed)
     T = args.num_steps
     N = args.num_envs
     num_updates = math.ceil(args.total_steps / (T * N))  # rounded up: never less than asked
     if run.resuming:
-        envs = run.saved_env()
+        envs = run.saved_env()  # mid-game, as the checkpoint saved it
     else:
         envs = make_envs(args.env_id, N, args.max_episode_steps)
     obs_shape = envs.single_observation_space.shape
@@ -475,79 +512,31 @@ def train(args):
     parameters = [p for net in nets.values() for p in net.parameters()]
     optimizer = torch.optim.Adam(parameters, lr=args.lr, eps=1e-5, fused=True)
 
-    # the loop's state: new, or the checkpoint's
-    if run.resuming:
+    if run.resuming:  # the loop's state: the checkpoint's, or a new one
         state = run.load_checkpoint(optimizer=optimizer, **nets)
     else:
         state = LoopState(gamma1=gamma1, gamma2=gamma2, adapting=mode == "adaptive",
                           np_rng=np.random.default_rng(args.seed),
                           next_obs=envs.reset(seed=args.seed)[0], episode=np.zeros((N, 3)))
-    logs = run.open_logs()
-
-    # the rollout of A1 line 4, one row per step t, one column per env
-    obs_buffer = np.zeros((T, N) + obs_shape, envs.single_observation_space.dtype)
-    action_buffer = np.zeros((T, N), np.int64)
-    logprob_buffer = np.zeros((T, N), np.float32)
-    reward_buffer = np.zeros((T, N))
-    done_buffer = np.zeros((T, N), bool)
-    value1_buffer = np.zeros((T, N), np.float32)  # V_psi1(s_t)
-    value2_buffer = np.zeros((T, N), np.float32)  # V_psi2(s_t), while adapting
-    cut1_buffer = np.zeros((T, N), np.float32)  # V_psi1(final obs) where a time limit cut a game
-    cut2_buffer = np.zeros((T, N), np.float32)
-
-    clock = Stopwatch(state.wall_time, state.cpu_time)
-    bar = tqdm(total=num_updates * T * N, initial=state.global_step, unit="step",
-               disable=not args.progress)
-    last_eval = ""
+    rollout = Rollout(T, N, envs.single_observation_space)
+    run.start(state, num_updates * T * N, envs, optimizer=optimizer, **nets)
     with run.catch_stop_signals():
         while state.update < num_updates and not run.stop_requested:  # A1 line 3
-            update_start = clock.wall()
             state.update += 1
 
             # ---- A1 line 4: sample M = T * N transitions with the current policy ----
-            with torch.no_grad():
-                for t in range(T):
-                    obs_buffer[t] = state.next_obs
-                    obs = torch.as_tensor(state.next_obs, dtype=torch.float32, device=args.device)
-                    action, logprob = sample_actions(actor(obs))
-                    logprob_buffer[t] = logprob.cpu().numpy()
-                    value1_buffer[t] = value_of(critic1, obs, args.device)
-                    if state.adapting:
-                        value2_buffer[t] = value_of(critic2, obs, args.device)
-                    action = action.cpu().numpy()
-                    action_buffer[t] = action
-                    state.next_obs, reward, terminated, truncated, info = envs.step(action)
-                    reward_buffer[t] = reward
-                    done_buffer[t] = terminated | truncated
-                    cut1_buffer[t] = 0.0
-                    cut2_buffer[t] = 0.0
-                    cut = np.flatnonzero(truncated & ~terminated)
-                    if len(cut) > 0:  # a time limit is not a game over: bootstrap at the cut
-                        final_obs = np.stack(info["final_obs"][cut])
-                        cut1_buffer[t, cut] = value_of(critic1, final_obs, args.device)
-                        if state.adapting:
-                            cut2_buffer[t, cut] = value_of(critic2, final_obs, args.device)
-                    state.global_step += N
-                    for _env, game in finished_games(state.episode, reward, done_buffer[t], info):
-                        logs["episodes"].writerow([state.global_step, *game])
-                last_value1 = value_of(critic1, state.next_obs, args.device)  # V_psi1(s_T)
-                if state.adapting:
-                    last_value2 = value_of(critic2, state.next_obs, args.device)
+            sampled_critics = critics_in_use(critic1, critic2, state)
+            sample_rollout(envs, actor, sampled_critics, state, rollout, run, args.device)
 
-            # ---- A1 lines 5-6: G_t(gamma_i) and A_t(gamma_i), each critic at its own gamma_i ----
-            adv_gamma1 = ""  # updates.csv: the discounts the two means are measured at
-            adv_gamma2 = ""
-            adv1_mean = ""
-            adv2_mean = ""
+            # ---- A1 lines 5-6: A_t(gamma_i) of Eq. 18, each critic at its own gamma_i ----
+            compared = {}  # updates.csv: the two means and the discounts they are measured at
             if state.adapting:
-                adv1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
-                                  state.gamma1, args.gae_lambda, cut1_buffer)
-                adv2 = advantages(reward_buffer, value2_buffer, last_value2, done_buffer,
-                                  state.gamma2, args.gae_lambda, cut2_buffer)
-                adv_gamma1 = state.gamma1
-                adv_gamma2 = state.gamma2
+                adv1 = advantage(rollout, 0, state.gamma1, args.gae_lambda)
+                adv2 = advantage(rollout, 1, state.gamma2, args.gae_lambda)
                 adv1_mean = float(adv1.mean())  # (1/M) sum A_t(gamma1), raw
                 adv2_mean = float(adv2.mean())
+                compared = dict(adv_gamma1=state.gamma1, adv_gamma2=state.gamma2,
+                                adv1_mean=adv1_mean, adv2_mean=adv2_mean)
 
             # the increasing baseline instead: Eq. 23 once per update (epoch), from the second on
             if mode == "increasing" and state.update > 1:
@@ -555,11 +544,9 @@ def train(args):
                 state.gamma2 = state.gamma1
 
             # ---- A1 lines 7-13: gamma1 up or gamma2 down by c / sigma (Eq. 12, 13) ----
-            td_errors = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
-                                   state.gamma1, 0.0, cut1_buffer)
             # departs from Eq. 13: delta_t is the rollout's mean squared TD error of critic 1,
             # where the paper writes one transition's (r_t + gamma V(s_t+1) - V(s_t))^2
-            delta = float(np.mean(td_errors ** 2))
+            delta = float(np.mean(td_errors(rollout, 0, state.gamma1) ** 2))
             sigma = correction(state.delta_prev, delta)
             state.delta_prev = delta
             if state.adapting:
@@ -571,53 +558,22 @@ def train(args):
                     state.met_step = state.global_step
 
             # ---- A1 lines 14-15: train the policy on A(gamma1), at the gamma1 just set ----
-            adv1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
-                              state.gamma1, args.gae_lambda, cut1_buffer)
-            if args.critic_target == "td":
-                target_lambda = 0.0  # Eq. 17: r + gamma_i V_psi_i(s')
-            else:
-                target_lambda = args.gae_lambda  # the ablation: A1 line 5's G_t(gamma_i)
-            target1 = advantages(reward_buffer, value1_buffer, last_value1, done_buffer,
-                                 state.gamma1, target_lambda, cut1_buffer) + value1_buffer
-            critics = [critic1]
-            targets = [flatten(target1, args.device)]
-            if state.adapting:
-                target2 = advantages(reward_buffer, value2_buffer, last_value2, done_buffer,
-                                     state.gamma2, target_lambda, cut2_buffer) + value2_buffer
-                critics.append(critic2)
-                targets.append(flatten(target2, args.device))
-            batch = Batch(obs=flatten(obs_buffer, args.device),
-                          actions=flatten(action_buffer, args.device, torch.int64),
-                          logprobs=flatten(logprob_buffer, args.device),
-                          adv1=flatten(adv1, args.device), targets=targets)
-            losses = ppo_update(actor, critics, optimizer, batch, state.np_rng, args)
+            adv1 = advantage(rollout, 0, state.gamma1, args.gae_lambda)  # anew, at the new gamma1
+            critics = critics_in_use(critic1, critic2, state)
+            gammas = [state.gamma1, state.gamma2]
+            targets = [critic_target(rollout, i, gammas[i], args) for i in range(len(critics))]
+            losses = ppo_update(actor, critics, optimizer, rollout, adv1, targets, state.np_rng,
+                                args)
 
-            # ---- log (gamma1, gamma2 after this update's step), evaluate, checkpoint ----
-            steps_per_second = T * N / (clock.wall() - update_start)
-            logs["updates"].writerow([state.global_step, state.update, state.gamma1,
-                                      state.gamma2, sigma, delta, adv_gamma1, adv_gamma2,
-                                      adv1_mean, adv2_mean, *losses, round(steps_per_second, 1)])
-            finished = state.update == num_updates
-            if evaluation_due(state.global_step - T * N, state.global_step, args.eval_every,
-                              finished):
-                with clock.paused():
-                    games = evaluate(actor, args)
-                train_cpu_s = round(clock.cpu(), 1)
-                for number, game in enumerate(games):
-                    logs["evals"].writerow([state.global_step, number, *game, train_cpu_s])
-                mean_lines = np.mean([game[1] for game in games])
-                last_eval = f"{mean_lines:.2f} greedy lines per game"
-                bar.set_postfix_str(f"greedy lines {mean_lines:.2f}", refresh=False)
-            bar.set_description(f"sps {steps_per_second:.0f} gamma1 {state.gamma1:.4f}",
-                                refresh=False)
-            bar.update(T * N)
-            if run.checkpoint_due(finished):
-                state.wall_time = clock.wall()
-                state.cpu_time = clock.cpu()
-                run.save_checkpoint(state, envs, optimizer=optimizer, **nets)
-    bar.close()
+            # ---- log (gamma1, gamma2 after this update's step); evaluate, checkpoint when due ----
+            run.log("updates", global_step=state.global_step, update=state.update,
+                    gamma1=state.gamma1, gamma2=state.gamma2, sigma=sigma, delta=delta,
+                    **compared, **losses, sps=run.steps_per_second(state.global_step))
+            run.end_iteration(state, T * N, finished=state.update == num_updates,
+                              status=f"gamma1 {state.gamma1:.4f}",
+                              evaluate=lambda: evaluate(actor, args))
     envs.close()
-    return run.finish(state, last_eval)
+    return run.finish(state)
 
 
 def main(argv=None):

@@ -1,15 +1,40 @@
 """Run management shared by ppo_adg.py and sac_adg.py: arguments, the run folder, the clocks.
 
 Nothing here is part of the paper's method; the agents call it by name so that their training
-loops read as Algorithm A1 and A2 do. It holds:
+loops read as Algorithm A1 and A2 do. An agent uses it in this order (ppo_adg.train is the
+example to follow):
+
+    @dataclass
+    class Args:                                   # each flag's constraint where it is declared
+        lr: float = arg(1e-3, "Adam learning rate", positive=True)
+        net: str = arg("auto", "...", choices=("auto", "columns", "mlp"))
+    run = RunFolder(args, AGENT, LoopState, check_relations, LOG_COLUMNS)
+    args = run.args                               # the arguments in force (a resume: the run's)
+    seed_torch(args.seed, args.torch_threads)     # one thread, deterministic kernels, the seed
+    ...                                           # envs, nets, optimizer, the loop's state
+    run.start(state, total_steps, envs, optimizer=optimizer, **nets)  # logs, clock, bar
+    with run.catch_stop_signals():
+        while ... and not run.stop_requested:
+            ...                                   # the algorithm
+            run.log("episodes", global_step=..., episode_return=...)  # a row, by column name
+            run.log("updates", ..., sps=run.steps_per_second(state.global_step))
+            run.end_iteration(state, steps, finished, status, evaluate)  # eval, bar, checkpoint
+    return run.finish(state)
+
+It holds:
 
 - `UserError` and `run_main`: a bad input is one line on stderr and exit status 2;
-- `arg` and `parse_args`: an agent's `Args` dataclass becomes its command line;
+- `arg`, `parse_args` and `check_fields`: an agent's `Args` dataclass becomes its command line,
+  each field declaring what its values must be (`positive`, `at_least`, `at_most`, `choices`,
+  `check`); the agent's own check keeps only what relates two flags;
 - `RunFolder`: the folder of one run (args.json, the CSV logs, checkpoint.pt, final.json), a new
-  run or a resumed one, and the Ctrl-C / SIGTERM handling that stops a run at a checkpoint;
+  run or a resumed one, the Ctrl-C / SIGTERM handling that stops a run at a checkpoint, and the
+  chores of each iteration (`log`, `steps_per_second`, `end_iteration`: the evaluation schedule,
+  the progress bar, the checkpoints);
 - `made_by_now`: what is making a run (code revision, CPU, versions), for the run's made_by.json;
 - `Stopwatch`: the run's training time, evaluations left out;
 - `evaluation_due`: when the greedy evaluations run;
+- `seed_torch`: the torch settings that make a run reproducible;
 - `sac_args_as_today`: an older sac_adg.py run's arguments under today's defaults (play.py and
   figures/ read old runs with it).
 """
@@ -18,6 +43,7 @@ import contextlib
 import csv
 import dataclasses
 import json
+import math
 import os
 import pickle
 import platform
@@ -30,6 +56,7 @@ import typing
 
 import numpy
 import torch
+from tqdm import tqdm
 
 # The flags a resume may change: how long to run and how, never what the run computes.
 RESUME_MAY_CHANGE = ("total_steps", "checkpoint_minutes", "progress", "torch_threads", "device")
@@ -52,9 +79,58 @@ class UserError(ValueError):
     """Bad input (an argument, a checkpoint, a run folder): run_main prints one line, exits 2."""
 
 
-def arg(default, help):
-    """A field of an agent's Args: its default and its --help text."""
-    return dataclasses.field(default=default, metadata={"help": help})
+def arg(default, help, positive=False, at_least=None, at_most=None, choices=None, check=None):
+    """A field of an agent's Args: its default, its --help text, and what its values must be,
+    checked by check_fields when a run starts:
+
+    positive: a number > 0 (and finite); at_least, at_most: bounds, inclusive; choices: the
+    values allowed; check: a function of the value that raises UserError when it is bad (e.g.
+    parse_gamma). None passes them: it is the value of a field whose default is None (e.g.
+    'the env's limit'), and on --resume a flag not given ('the run's own value')."""
+    constraints = {"positive": positive, "at_least": at_least, "at_most": at_most,
+                   "choices": choices, "check": check}
+    return dataclasses.field(default=default, metadata={"help": help, **constraints})
+
+
+def check_fields(args):
+    """Raise UserError naming the first field of args whose value breaks what its arg()
+    declares. A new run (not --resume) also needs every field whose default is not None."""
+    for field in dataclasses.fields(args):
+        value = getattr(args, field.name)
+        meta = field.metadata
+        if value is None:
+            if field.default is not None and not args.resume:
+                raise UserError(f"{flag(field.name)} must be given for a new run")
+            continue
+        bounds = (meta.get("at_least"), meta.get("at_most"))
+        bounded = meta.get("positive") or bounds != (None, None)
+        if bounded and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise UserError(f"{flag(field.name)} must be a number, got {value!r}")
+        if meta.get("positive") and not 0 < value < math.inf:  # nan fails too
+            raise UserError(f"{flag(field.name)} must be > 0, got {value}")
+        if meta.get("at_least") is not None and not value >= meta["at_least"]:
+            raise UserError(f"{flag(field.name)} must be >= {meta['at_least']}, got {value}")
+        if meta.get("at_most") is not None and not value <= meta["at_most"]:
+            raise UserError(f"{flag(field.name)} must be <= {meta['at_most']}, got {value}")
+        if meta.get("choices") is not None and value not in meta["choices"]:
+            raise UserError(f"{flag(field.name)} must be one of {', '.join(meta['choices'])}, "
+                            f"got {value!r}")
+        if meta.get("check") is not None:
+            meta["check"](value)
+
+
+def check_sizes(text):
+    """--hidden's value: comma-separated positive integers like 64,64."""
+    sizes = str(text).split(",")
+    if not all(size.strip().isdigit() and int(size) > 0 for size in sizes):
+        raise UserError(f"--hidden must be comma-separated positive integers like 64,64, "
+                        f"got {text!r}")
+
+
+def check_device(device):
+    """--device cuda needs a CUDA device that torch sees."""
+    if device == "cuda" and not torch.cuda.is_available():
+        raise UserError(f"--device cuda: torch sees no CUDA device (torch {torch.__version__})")
 
 
 def flag(name):
@@ -201,25 +277,42 @@ class RunFolder:
 
     A new run needs a folder without a checkpoint (logs without one are a run cut off before its
     first checkpoint: it starts over). A resume loads the checkpoint, takes the run's own
-    arguments, and refuses a flag that would change what the run computes."""
+    arguments, and refuses a flag that would change what the run computes. `run.args` are the
+    arguments in force, resolved here and nowhere else: a new run's as given (each checked
+    against its arg() and by the agent's check), a resume's the run's own with the flags a
+    resume may change (RESUME_MAY_CHANGE); --run-dir is filled in either way.
 
-    def __init__(self, args, agent, state_class, check_args, log_columns):
+    Each iteration of the training loop then needs two or three calls: `log` for each row,
+    `steps_per_second` for updates.csv's sps, and `end_iteration` for the rest (the greedy
+    evaluation when due, the progress bar, the checkpoint when due); `start` begins them."""
+
+    def __init__(self, args, agent, state_class, check_args=None, log_columns=None):
         """agent: 'ppo_adg' or 'sac_adg'; state_class: the agent's LoopState; check_args: the
-        agent's argument check; log_columns: {log name: its CSV header}."""
+        agent's checks that relate two flags (each flag's own constraint is its arg()'s, checked
+        first by check_fields); log_columns: {log name: its CSV header}."""
         self.agent = agent
         self.state_class = state_class
-        self.log_columns = log_columns
+        self.log_columns = log_columns or {}
+        self.agent_check = check_args
         self.logs = {}
+        self.writers = {}
         self.checkpoint = None
         self.stop_requested = []  # the signals received (Ctrl-C, SIGTERM)
         self.saved_at = time.monotonic()
+        self.clock = None  # start() sets these: the Stopwatch, the progress bar, what is saved
+        self.bar = None
+        self.env = None
+        self.parts = {}
+        self.logged_at = (0, 0.0)  # (global_step, clock.wall()) at the last steps_per_second
+        self.last_sps = 0.0
+        self.last_eval = ""
         defaults = type(args)()
         if not args.resume:
-            check_args(args)
+            self.check_args(args)
         self.dir = run_folder_name(args, defaults)
         self.path = os.path.join(self.dir, "checkpoint.pt")
         if args.resume:
-            args = self.resumed_args(args, check_args)
+            args = self.resumed_args(args)
         elif os.path.exists(self.path):
             raise UserError(f"{self.dir} already holds a run: pass --resume, or another --run-dir")
         else:
@@ -230,7 +323,13 @@ class RunFolder:
     def resuming(self):
         return self.checkpoint is not None
 
-    def resumed_args(self, given, check_args):
+    def check_args(self, args):
+        """Every flag against its arg() (check_fields), then the agent's own check."""
+        check_fields(args)
+        if self.agent_check is not None:
+            self.agent_check(args)
+
+    def resumed_args(self, given):
         """The run's own Args from its checkpoint, with the flags a resume may change."""
         if not os.path.isfile(self.path):
             raise UserError(f"--resume: no checkpoint at {self.path}")
@@ -265,7 +364,7 @@ class RunFolder:
                             f"(--total-steps {args.total_steps}); pass --total-steps above "
                             f"{steps_done} to extend it")
         args = dataclasses.replace(args, resume=True)
-        check_args(args)
+        self.check_args(args)
         self.checkpoint = checkpoint
         return args
 
@@ -290,7 +389,68 @@ class RunFolder:
                 csv.writer(file).writerow(columns)
             self.logs[name] = file
             writers[name] = csv.writer(file)
+        self.writers = writers
         return writers
+
+    def log(self, name, **values):
+        """One row of log `name`, given by column: log("updates", global_step=8192, ...). The
+        columns and their order are log_columns[name]; a column not given is left empty (e.g.
+        critic 2's while it does not train); a name that is no column is an error."""
+        columns = self.log_columns[name]
+        unknown = set(values) - set(columns)
+        if unknown:
+            raise KeyError(f"{name}.csv has no column {', '.join(sorted(unknown))}")
+        row = []
+        for column in columns:
+            row.append(values.get(column, ""))
+        self.writers[name].writerow(row)
+
+    def start(self, state, total_steps, env, bar_seconds=0.1, **parts):
+        """Before the loop: open the logs (open_logs), start the clock from the state's times (a
+        resume goes on from the checkpoint's) and the progress bar (--progress; redrawn at most
+        every bar_seconds) at the state's step, of total_steps; env and parts (the nets, the
+        optimizers, by name) are what each checkpoint saves, with the state."""
+        self.open_logs()
+        self.clock = Stopwatch(state.wall_time, state.cpu_time)
+        self.logged_at = (state.global_step, self.clock.wall())
+        self.bar = tqdm(total=total_steps, initial=state.global_step, unit="step",
+                        disable=not self.args.progress, mininterval=bar_seconds)
+        self.env = env
+        self.parts = parts
+
+    def steps_per_second(self, global_step):
+        """Env steps per second of training since the last call (the first: since start),
+        rounded to 0.1: updates.csv's sps."""
+        steps_before, wall_before = self.logged_at
+        now = self.clock.wall()
+        self.logged_at = (global_step, now)
+        self.last_sps = round((global_step - steps_before) / max(now - wall_before, 1e-9), 1)
+        return self.last_sps
+
+    def end_iteration(self, state, steps, finished, status="", evaluate=None):
+        """After an iteration that took the run `steps` env steps on, to state.global_step:
+
+        - evaluate when due (evaluation_due: each multiple of --eval-every passed, and the
+          finished run's last iteration), with the clock paused; evaluate() returns evals.csv's
+          rows (dicts, global_step and train_cpu_s left to this) and a summary in words, shown
+          on the progress bar and in the line a finished run prints;
+        - move the progress bar by `steps`, its text the last sps and `status`;
+        - save a checkpoint when due (checkpoint_due), the clock's times in the state."""
+        steps_now = state.global_step
+        if evaluate is not None and evaluation_due(steps_now - steps, steps_now,
+                                                   self.args.eval_every, finished):
+            with self.clock.paused():
+                rows, self.last_eval = evaluate()
+            train_cpu_s = round(self.clock.cpu(), 1)
+            for row in rows:
+                self.log("evals", global_step=steps_now, **row, train_cpu_s=train_cpu_s)
+            self.bar.set_postfix_str(f"last evaluation {self.last_eval}", refresh=False)
+        self.bar.set_description(f"sps {self.last_sps:.0f} {status}", refresh=False)
+        self.bar.update(steps)
+        if self.checkpoint_due(finished):
+            state.wall_time = self.clock.wall()
+            state.cpu_time = self.clock.cpu()
+            self.save_checkpoint(state, self.env, **self.parts)
 
     def write_made_by(self):
         """made_by.json (MADE_BY above): a new run's first session, or a resume's appended to the
@@ -352,9 +512,14 @@ class RunFolder:
             signal.signal(signal.SIGINT, old_int)
             signal.signal(signal.SIGTERM, old_term)
 
-    def finish(self, state, last_eval=""):
-        """Close the logs. Stopped by a signal: say how to resume and exit 128 + signal (130 for
-        Ctrl-C, 143 for SIGTERM). Finished: write final.json, print one line, return it."""
+    def finish(self, state, last_eval=None):
+        """Close the progress bar and the logs. Stopped by a signal: say how to resume and exit
+        128 + signal (130 for Ctrl-C, 143 for SIGTERM). Finished: write final.json, print one
+        line (last_eval: the last evaluation in words; None: end_iteration's), return it."""
+        if self.bar is not None:
+            self.bar.close()
+        if last_eval is None:
+            last_eval = self.last_eval
         for file in self.logs.values():
             file.close()
         if self.stop_requested:
@@ -413,6 +578,15 @@ def evaluation_due(steps_before, steps_now, eval_every, last):
     if eval_every == 0:
         return False
     return last or steps_now // eval_every > steps_before // eval_every
+
+
+def seed_torch(seed, threads):
+    """A reproducible run: `threads` intra-op threads, deterministic kernels (cuBLAS's too, on a
+    GPU), torch's RNG seeded."""
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+    torch.set_num_threads(threads)
+    torch.use_deterministic_algorithms(True)
+    torch.manual_seed(seed)
 
 
 def run_main(train, parse_args, agent, argv=None):

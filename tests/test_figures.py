@@ -52,7 +52,7 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
         else:
             rows.append({"global_step": 10 * i, "episode_return": reached, "length": 50, "goal_reached": reached,
                          "collision": 1 - reached, "paths": measure if task == "arm_continuing" else reached})
-    write_csv(run / "episodes.csv", agent.EPISODE_COLUMNS, rows)
+    write_csv(run / "episodes.csv", agent.LOG_COLUMNS["episodes"], rows)
     g1, g2, ups = 0.5, 0.99, []
     for u in range(updates):
         fixed = float(mode[5:]) if mode.startswith("fixed") else None
@@ -65,7 +65,7 @@ def fake_run(folder, task, mode, seed, rng, episodes=300, updates=40):
         ups.append({"global_step": 100 * (u + 1), "update": u + 1, "gamma1": g1, "gamma2": g2, "sigma": 1.0, "delta": 0.5,
                     "adv1_mean": 0.1 if mode == "adaptive" else "", "adv2_mean": 0.2 if mode == "adaptive" else "",
                     "sps": 1000})
-    write_csv(run / "updates.csv", agent.UPDATE_COLUMNS, ups)
+    write_csv(run / "updates.csv", agent.LOG_COLUMNS["updates"], ups)
     if seed == 1:
         (run / "final.json").write_text("{}")
 

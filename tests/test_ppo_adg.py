@@ -18,6 +18,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import ppo_adg  # noqa: E402
+import run_folder  # noqa: E402
 import sac_adg  # noqa: E402
 from ppo_adg import adapt_discounts, advantages, correction, increase_discount  # noqa: E402
 
@@ -292,15 +293,18 @@ def test_a_constant_critic_moves_only_its_own_advantage(constant, tmp_path, monk
             assert const[col] == ref[col], col
 
 
-# ---- arguments: parse_args parses, check_args checks, main prints one line --------------------
-def test_parse_args_only_parses_and_check_args_checks():
+# ---- arguments: parse_args parses, the run checks (each arg()'s constraint, then the relations) --
+def test_parse_args_only_parses_and_the_run_checks():
     args = ppo_adg.parse_args(["--lr", "-1", "--hidden", "64,32", "--c", "0.05", "--no-progress"])
     assert isinstance(args, ppo_adg.Args) and args.lr == -1.0 and args.hidden == "64,32" and args.c == 0.05
     assert args.progress is False and args.total_steps == 2_000_000 and args.resume is False
     assert issubclass(ppo_adg.UserError, ValueError)
     with pytest.raises(ppo_adg.UserError, match="--lr"):
-        ppo_adg.check_args(args)
-    ppo_adg.check_args(ppo_adg.Args())  # the defaults pass
+        run_folder.check_fields(args)  # --lr's positive=True, declared in Args
+    run_folder.check_fields(ppo_adg.Args())  # the defaults pass
+    ppo_adg.check_relations(ppo_adg.Args())
+    with pytest.raises(ppo_adg.UserError, match="--num-minibatches"):
+        ppo_adg.check_relations(ppo_adg.Args(num_minibatches=3))
     resumed = ppo_adg.parse_args(["--resume", "--no-progress"])  # flags not given: the run's own
     assert resumed.total_steps is None and resumed.lr is None and resumed.progress is False
     assert ppo_adg.parse_args(["--resume", "--total-steps", "5000"]).total_steps == 5000
@@ -381,7 +385,7 @@ def test_a_run_cut_off_before_its_first_checkpoint_starts_over(tmp_path):
     (run_dir / "episodes.csv").write_text("global_step,episode_return,lines,length\n")
     assert tiny_ppo(run_dir)["updates"] == 1
     rows = read_csv(run_dir / "updates.csv")
-    assert list(rows[0]) == ppo_adg.UPDATE_COLUMNS and len(rows) == 1
+    assert list(rows[0]) == ppo_adg.LOG_COLUMNS["updates"] and len(rows) == 1
 
 
 def test_checkpoint_of_an_older_version_is_refused(capsys, tmp_path):
@@ -469,8 +473,8 @@ def test_signal_handlers_are_restored(tmp_path):
 def test_smoke_fixed(cartpole_runs):
     run = cartpole_runs["0.9"]
     updates, episodes = read_csv(run / "updates.csv"), read_csv(run / "episodes.csv")
-    assert (run / "updates.csv").read_text().splitlines()[0] == ",".join(ppo_adg.UPDATE_COLUMNS)
-    assert (run / "episodes.csv").read_text().splitlines()[0] == ",".join(ppo_adg.EPISODE_COLUMNS)
+    assert (run / "updates.csv").read_text().splitlines()[0] == ",".join(ppo_adg.LOG_COLUMNS["updates"])
+    assert (run / "episodes.csv").read_text().splitlines()[0] == ",".join(ppo_adg.LOG_COLUMNS["episodes"])
     assert [int(r["update"]) for r in updates] == list(range(1, 7))
     assert all(float(r["gamma1"]) == float(r["gamma2"]) == 0.9 for r in updates)
     assert all(r["adv1_mean"] == r["adv2_mean"] == r["value_loss2"] == "" for r in updates)
@@ -656,7 +660,7 @@ def test_tetris_smoke_resume_and_play(tmp_path):
     run_many([*TETRIS, *evals, "--gamma", "adaptive", "--total-steps", "4096", "--run-dir", str(full)],
              [*TETRIS, *evals, "--gamma", "adaptive", "--total-steps", "2048", "--run-dir", str(part)])
     episodes = read_csv(full / "episodes.csv")
-    assert episodes and list(episodes[0]) == ppo_adg.EPISODE_COLUMNS
+    assert episodes and list(episodes[0]) == ppo_adg.LOG_COLUMNS["episodes"]
     for r in episodes:  # every game ends in a game over (-1), each line is worth at least 1
         ret, lines = float(r["episode_return"]), int(r["lines"])
         assert (ret == -1.0) if lines == 0 else (ret >= lines - 1)
@@ -684,7 +688,7 @@ def test_evals_leave_training_unchanged_and_log_each_game(tmp_path):
     assert_same_logs(tmp_path / "none", tmp_path / "evals")
     assert read_csv(tmp_path / "none" / "evals.csv") == []
     rows = read_csv(tmp_path / "evals" / "evals.csv")
-    assert list(rows[0]) == ppo_adg.EVAL_COLUMNS
+    assert list(rows[0]) == ppo_adg.LOG_COLUMNS["evals"]
     # every 1000 steps: after the updates that cross 1000 and 2000 (512 steps each), and at the end
     assert [(int(r["global_step"]), int(r["episode"])) for r in rows] == [(s, k) for s in (1024, 2048) for k in range(3)]
     for r in rows:  # a greedy game ends in a game over (-1) here, and each line is worth at least 1
@@ -700,11 +704,13 @@ def test_greedy_evaluation_plays_the_most_probable_action(monkeypatch):
     actor = torch.nn.Linear(4, 2)
     with torch.no_grad():
         actor.weight.zero_(), actor.bias.copy_(torch.tensor([0.0, 1.0]))
-    rows = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=3, eval_max_steps=100))
-    assert len(rows) == 3 and all(not capped and 5 <= length < 30 for _, _, length, capped in rows)
-    assert all(ret == length for ret, _, length, _ in rows)  # CartPole pays 1 a step
-    short = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=2, eval_max_steps=3))
-    assert short == [(3.0, 0, 3, True)] * 2
+    rows, summary = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=3,
+                                                         eval_max_steps=100))
+    assert [r["episode"] for r in rows] == [0, 1, 2] and summary == "0.00 greedy lines per game"
+    assert all(not r["capped"] and 5 <= r["length"] < 30 for r in rows)
+    assert all(r["episode_return"] == r["length"] for r in rows)  # CartPole pays 1 a step
+    short, _ = ppo_adg.evaluate(actor, ppo_adg.Args(env_id="CartPole-v1", eval_episodes=2, eval_max_steps=3))
+    assert short == [dict(episode=k, episode_return=3.0, lines=0, length=3, capped=True) for k in range(2)]
 
 
 # ---- slow learning checks ---------------------------------------------------------------------

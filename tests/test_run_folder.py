@@ -138,3 +138,50 @@ def test_the_cpu_model_falls_back_to_what_platform_knows(monkeypatch):
     monkeypatch.setattr(platform, "processor", lambda: "")  # Linux often says nothing
     monkeypatch.setattr(platform, "machine", lambda: "aarch64")
     assert run_folder.cpu_model() == "aarch64"
+
+
+# ---- the plumbing an agent calls: declared constraints, rows by name --------------------------
+@dataclasses.dataclass
+class Flags:
+    rate: float = run_folder.arg(0.5, "a rate", positive=True)
+    share: float = run_folder.arg(0.5, "a share", at_least=0, at_most=1)
+    kind: str = run_folder.arg("a", "a kind", choices=("a", "b"))
+    gamma: str = run_folder.arg("adaptive", "a discount", check=run_folder.parse_gamma)
+    limit: int | None = run_folder.arg(None, "a limit (None: none)", positive=True)
+    resume: bool = run_folder.arg(False, "resume")
+
+
+@pytest.mark.parametrize("values,message", [
+    ({"rate": 0}, "--rate must be > 0, got 0"),
+    ({"rate": float("nan")}, "--rate must be > 0, got nan"),
+    ({"rate": "fast"}, "--rate must be a number, got 'fast'"),
+    ({"share": -0.1}, "--share must be >= 0, got -0.1"),
+    ({"share": 1.5}, "--share must be <= 1, got 1.5"),
+    ({"kind": "c"}, "--kind must be one of a, b, got 'c'"),
+    ({"gamma": "1.5"}, "--gamma must be"),
+    ({"limit": -3}, "--limit must be > 0, got -3"),
+    ({"rate": None}, "--rate must be given for a new run"),
+])
+def test_check_fields_names_the_flag_whose_declared_constraint_fails(values, message):
+    with pytest.raises(run_folder.UserError) as e:
+        run_folder.check_fields(Flags(**values))
+    assert str(e.value).startswith(message)
+
+
+def test_check_fields_passes_the_defaults_and_none_where_it_means_the_runs_own():
+    run_folder.check_fields(Flags())
+    run_folder.check_fields(Flags(limit=None, share=1, kind="b", gamma="0.9"))
+    run_folder.check_fields(Flags(rate=None, resume=True))  # a resume: the run's own value
+
+
+def test_log_writes_each_row_by_column_name_in_the_logs_order(tmp_path):
+    args = ppo_adg.Args(env_id="CartPole-v1", run_dir=str(tmp_path / "run"), progress=False)
+    run = ppo_adg.open_run(args)
+    run.open_logs()
+    run.log("episodes", length=7, global_step=3, episode_return=1.5)  # any order, lines empty
+    with pytest.raises(KeyError, match="no column paths"):
+        run.log("episodes", global_step=4, paths=1)
+    for file in run.logs.values():
+        file.close()
+    lines = (tmp_path / "run" / "episodes.csv").read_text().splitlines()
+    assert lines == [",".join(ppo_adg.LOG_COLUMNS["episodes"]), "3,1.5,,7"]
