@@ -317,12 +317,14 @@ def evaluate_reference(name, args):
     env = sac_adg.make_env(args)
     controller = CONTROLLERS[name](env)
     env.close()
-    return sac_adg.evaluate(controller, args)
+    rows, _summary = sac_adg.evaluate(controller, args)
+    return rows
 
 
 def summarize(rows):
     """Means over sac_adg.evaluate's rows: success (goal reached), collision, paths, length."""
-    columns = np.array([row[2:6] for row in rows], dtype=float)
+    columns = np.array([[row["goal_reached"], row["collision"], row["paths"], row["length"]]
+                        for row in rows], dtype=float)
     success, collision, paths, length = columns.mean(axis=0).tolist()
     return {"success": success, "collision": collision, "paths": paths, "length": length}
 

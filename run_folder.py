@@ -1,8 +1,8 @@
 """Run management shared by ppo_adg.py and sac_adg.py: arguments, the run folder, the clocks.
 
 Nothing here is part of the paper's method; the agents call it by name so that their training
-loops read as Algorithm A1 and A2 do. An agent uses it in this order (ppo_adg.train is the
-example to follow):
+loops read as Algorithm A1 and A2 do. An agent uses it in this order (ppo_adg.train and
+sac_adg.train do):
 
     @dataclass
     class Args:                                   # each flag's constraint where it is declared
@@ -26,7 +26,8 @@ It holds:
 - `UserError` and `run_main`: a bad input is one line on stderr and exit status 2;
 - `arg`, `parse_args` and `check_fields`: an agent's `Args` dataclass becomes its command line,
   each field declaring what its values must be (`positive`, `at_least`, `at_most`, `choices`,
-  `check`); the agent's own check keeps only what relates two flags;
+  `check`, with the shared checks `check_sizes`, `check_device` and `check_env_kwargs`); the
+  agent's own check keeps only what relates two flags;
 - `RunFolder`: the folder of one run (args.json, the CSV logs, checkpoint.pt, final.json), a new
   run or a resumed one, the Ctrl-C / SIGTERM handling that stops a run at a checkpoint, and the
   chores of each iteration (`log`, `steps_per_second`, `end_iteration`: the evaluation schedule,
@@ -83,7 +84,8 @@ def arg(default, help, positive=False, at_least=None, at_most=None, choices=None
     """A field of an agent's Args: its default, its --help text, and what its values must be,
     checked by check_fields when a run starts:
 
-    positive: a number > 0 (and finite); at_least, at_most: bounds, inclusive; choices: the
+    positive: a number > 0; at_least, at_most: bounds, inclusive (a bounded value must also be
+    finite); choices: the
     values allowed; check: a function of the value that raises UserError when it is bad (e.g.
     parse_gamma). None passes them: it is the value of a field whose default is None (e.g.
     'the env's limit'), and on --resume a flag not given ('the run's own value')."""
@@ -112,6 +114,8 @@ def check_fields(args):
             raise UserError(f"{flag(field.name)} must be >= {meta['at_least']}, got {value}")
         if meta.get("at_most") is not None and not value <= meta["at_most"]:
             raise UserError(f"{flag(field.name)} must be <= {meta['at_most']}, got {value}")
+        if bounded and not math.isfinite(value):  # e.g. --eval-every inf from Python
+            raise UserError(f"{flag(field.name)} must be finite, got {value}")
         if meta.get("choices") is not None and value not in meta["choices"]:
             raise UserError(f"{flag(field.name)} must be one of {', '.join(meta['choices'])}, "
                             f"got {value!r}")
@@ -131,6 +135,17 @@ def check_device(device):
     """--device cuda needs a CUDA device that torch sees."""
     if device == "cuda" and not torch.cuda.is_available():
         raise UserError(f"--device cuda: torch sees no CUDA device (torch {torch.__version__})")
+
+
+def check_env_kwargs(text):
+    """--env-kwargs' value: a JSON object (the env checks its own arguments when it is made)."""
+    try:
+        env_kwargs = json.loads(text)
+    except (TypeError, ValueError):
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        raise UserError(f"--env-kwargs must be a JSON object like '{{\"noise_std\": 0.1}}', "
+                        f"got {text!r}")
 
 
 def flag(name):
@@ -408,8 +423,9 @@ class RunFolder:
     def start(self, state, total_steps, env, bar_seconds=0.1, **parts):
         """Before the loop: open the logs (open_logs), start the clock from the state's times (a
         resume goes on from the checkpoint's) and the progress bar (--progress; redrawn at most
-        every bar_seconds) at the state's step, of total_steps; env and parts (the nets, the
-        optimizers, by name) are what each checkpoint saves, with the state."""
+        every bar_seconds) at the state's step, of total_steps; env and parts (by name: the nets,
+        the optimizers, anything with state_dict() and load_state_dict()) are what each
+        checkpoint saves, with the state."""
         self.open_logs()
         self.clock = Stopwatch(state.wall_time, state.cpu_time)
         self.logged_at = (state.global_step, self.clock.wall())
@@ -471,7 +487,7 @@ class RunFolder:
         return pickle.loads(self.checkpoint["env"])
 
     def load_checkpoint(self, **parts):
-        """A resume: each part (nets, optimizer) gets its state_dict back, torch its RNG;
+        """A resume: each part (nets, optimizers, ...) gets its state_dict back, torch its RNG;
         returns the loop state."""
         for name, part in parts.items():
             part.load_state_dict(self.checkpoint[name])
@@ -484,7 +500,7 @@ class RunFolder:
         return finished or bool(self.stop_requested) or minutes > self.args.checkpoint_minutes
 
     def save_checkpoint(self, state, env, **parts):
-        """parts: the nets and the optimizer, saved by state_dict(); the env is pickled whole."""
+        """parts: the nets, the optimizers, ..., saved by state_dict(); the env is pickled whole."""
         checkpoint = {"agent": self.agent, "args": dataclasses.asdict(self.args),
                       "state": vars(state), "env": pickle.dumps(env),
                       "log_sizes": {name: file.tell() for name, file in self.logs.items()},

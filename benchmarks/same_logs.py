@@ -129,7 +129,9 @@ def main(argv=None):
         subprocess.run(["git", "worktree", "add", "--detach", "--quiet", str(worktree),
                         args.against], check=True, cwd=ROOT)
         try:
-            theirs = rerun(worktree, saved, args.total_steps, scratch / "reference")
+            # the same arguments as today's rerun: both codes compute one run (REV must know
+            # today's flags; a sac_adg run made before issue 37 states --her-arrival-goal)
+            theirs = rerun(worktree, today, args.total_steps, scratch / "reference")
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(worktree)], cwd=ROOT)
         print(f" today's code against {args.against}'s, on this machine:")

@@ -52,7 +52,8 @@ def write_rows(path, rows):
     with open(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(COLUMNS)
-        writer.writerows(rows)
+        for row in rows:
+            writer.writerow([row[column] for column in COLUMNS])
 
 
 def main(argv=None):

@@ -23,19 +23,19 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ANCHOR = ('                    adv_gammas = [state.gamma1, ""]'
-          '  # the discounts the means are measured at\n')
+ANCHOR = '        sigma = correction(state.delta_prev, delta)  # Eq. 13\n'
 PROBE = ANCHOR + '''\
-                    with torch.no_grad():
-                        q_target_1 = soft_q_target(b_reward, b_terminated, v_next[0], gammas[0])
-                        q_delta = (q_target_1 - q[0]).pow(2).mean().item()
-                        v_single = (td_target - v[0]).pow(2).mean().item()
-                    PROBE.write(f"{step},{delta},{v_single},{q_delta}\\n")
-                    PROBE.flush()
+        with torch.no_grad():
+            q_target_1 = soft_q_target(reward, terminated, v_next[0], gammas[0])
+            q_delta = (q_target_1 - q[0]).pow(2).mean().item()
+            v_single = (td_target - v[0]).pow(2).mean().item()
+        PROBE.write(f"{state.global_step},{delta},{v_single},{q_delta}\\n")
+        PROBE.flush()
 '''
 OPEN = "    run = open_run(args)\n"
 OPEN_PROBE = OPEN + '''\
     global PROBE
+    import os
     PROBE = open(os.path.join(os.environ["PROBE_DIR"], "deltas.csv"), "w")
     PROBE.write("step,v_interval,v_single,q_single\\n")
 '''

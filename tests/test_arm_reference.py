@@ -146,7 +146,7 @@ def test_both_plug_into_sac_adg_evaluate(env_id):
     summaries = {}
     for name in arm_reference.CONTROLLERS:
         rows = arm_reference.evaluate_reference(name, args)
-        assert len(rows) == 3 and [row[0] for row in rows] == [0, 1, 2]
+        assert len(rows) == 3 and [row["episode"] for row in rows] == [0, 1, 2]
         summaries[name] = arm_reference.summarize(rows)
     planner = summaries["grid_planner"]
     straight = summaries["straight_line"]

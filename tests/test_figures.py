@@ -472,7 +472,7 @@ def test_pilot_flatness_and_its_table(tmp_path):
     run = tmp_path / "pilot_arm_continuing" / "run"
     run.mkdir(parents=True)
     (run / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.75", "seed": 1}))
-    write_csv(run / "evals.csv", sac_adg.EVAL_COLUMNS,
+    write_csv(run / "evals.csv", sac_adg.LOG_COLUMNS["evals"],
               [{"global_step": int(s), "episode": 0, "paths": v, "train_cpu_s": s / 200} for s, v in zip(steps, saturating)])
     pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
     table = (tmp_path / "pilot.md").read_text()
@@ -486,12 +486,12 @@ def test_pilot_flatness_and_its_table(tmp_path):
     borrowed = tmp_path / pilot.BORROWED["pilot_planning_episodic"]["fixed0.98"]
     borrowed.mkdir(parents=True)
     (borrowed / "args.json").write_text(json.dumps({**vars(sac_adg.Args()), "gamma": "0.98", "seed": 1}))
-    write_csv(borrowed / "evals.csv", sac_adg.EVAL_COLUMNS,
+    write_csv(borrowed / "evals.csv", sac_adg.LOG_COLUMNS["evals"],
               [{"global_step": int(s), "episode": 0, "goal_reached": v / 20, "train_cpu_s": s / 200}
                for s, v in zip(steps, saturating)])
     (tmp_path / "pilot_arm_episodic" / "run").mkdir(parents=True)
     (tmp_path / "pilot_arm_episodic" / "run" / "args.json").write_text((run / "args.json").read_text())
-    write_csv(tmp_path / "pilot_arm_episodic" / "run" / "evals.csv", sac_adg.EVAL_COLUMNS,
+    write_csv(tmp_path / "pilot_arm_episodic" / "run" / "evals.csv", sac_adg.LOG_COLUMNS["evals"],
               [{"global_step": int(s), "episode": 0, "goal_reached": 0.5, "train_cpu_s": s / 200} for s in steps])
     pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
     table = (tmp_path / "pilot.md").read_text()
@@ -586,7 +586,7 @@ def test_near_the_best_counts_the_seeds_to_resolve_it_either_way():
 
 
 def test_non_training_share_from_the_grids_process_times(tmp_path):
-    write_csv(tmp_path / "evals.csv", sac_adg.EVAL_COLUMNS, [{"global_step": 5, "train_cpu_s": 90.0}])
+    write_csv(tmp_path / "evals.csv", sac_adg.LOG_COLUMNS["evals"], [{"global_step": 5, "train_cpu_s": 90.0}])
     assert logs.non_training_share(tmp_path) is None  # no final.json, no process_cpu.csv
     (tmp_path / "final.json").write_text("{}")
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,40.0,41,0\n0,60.0,61,3\n")

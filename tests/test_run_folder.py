@@ -148,6 +148,7 @@ class Flags:
     kind: str = run_folder.arg("a", "a kind", choices=("a", "b"))
     gamma: str = run_folder.arg("adaptive", "a discount", check=run_folder.parse_gamma)
     limit: int | None = run_folder.arg(None, "a limit (None: none)", positive=True)
+    every: int = run_folder.arg(5, "a period (0: never)", at_least=0)
     resume: bool = run_folder.arg(False, "resume")
 
 
@@ -160,6 +161,8 @@ class Flags:
     ({"kind": "c"}, "--kind must be one of a, b, got 'c'"),
     ({"gamma": "1.5"}, "--gamma must be"),
     ({"limit": -3}, "--limit must be > 0, got -3"),
+    ({"every": float("inf")}, "--every must be finite, got inf"),
+    ({"every": float("nan")}, "--every must be >= 0, got nan"),
     ({"rate": None}, "--rate must be given for a new run"),
 ])
 def test_check_fields_names_the_flag_whose_declared_constraint_fails(values, message):

@@ -247,15 +247,22 @@ def test_a_constant_second_critic_set_moves_only_a_gamma2(tmp_path, monkeypatch)
 
 
 # ---- command line ----------------------------------------------------------------------------
-def test_parse_args_only_parses_and_check_args_checks():
+def test_parse_args_only_parses_and_the_run_checks():
     args = sac_adg.parse_args(["--tau", "0", "--env-kwargs", '{"noise_std": 0.1}', "--hidden", "64,32"])
     assert isinstance(args, sac_adg.Args) and args.tau == 0.0 and args.env_kwargs == '{"noise_std": 0.1}'
     assert args.hidden == "64,32" and args.total_steps == 60_000 and args.c == 0.01 and args.device == "cpu"
     assert (args.eval_every, args.eval_episodes, args.eval_max_steps) == (5000, 10, 1000)
     assert issubclass(sac_adg.UserError, ValueError)
     with pytest.raises(sac_adg.UserError, match="--tau"):
-        sac_adg.check_args(args)
-    sac_adg.check_args(sac_adg.Args())
+        run_folder.check_fields(args)  # --tau's positive=True, declared in Args
+    with pytest.raises(sac_adg.UserError, match="--tau must be <= 1"):
+        run_folder.check_fields(sac_adg.Args(tau=1.5))
+    run_folder.check_fields(sac_adg.Args())  # the defaults pass
+    sac_adg.check_relations(sac_adg.Args())
+    with pytest.raises(sac_adg.UserError, match="--batch-size 512"):
+        sac_adg.check_relations(sac_adg.Args(batch_size=512, buffer_size=256, learning_starts=100))
+    with pytest.raises(sac_adg.UserError, match="--gamma1-init"):
+        sac_adg.check_relations(sac_adg.Args(gamma1_init=0.9, gamma2_init=0.8))
     assert sac_adg.parse_args(["--resume"]).total_steps is None
     assert sac_adg.parse_args(["--resume", "--total-steps", "7"]).total_steps == 7
 
@@ -337,7 +344,7 @@ def test_bad_eval_flags_are_one_line(flag, value, capsys, tmp_path):
     assert ": error: " in line and not (tmp_path / "r").exists()
     for bad in (math.nan, math.inf, -1):
         with pytest.raises(sac_adg.UserError, match=flag):
-            sac_adg.check_args(sac_adg.Args(**{flag[2:].replace("-", "_"): bad}))
+            run_folder.check_fields(sac_adg.Args(**{flag[2:].replace("-", "_"): bad}))
 
 
 def test_bad_env_in_the_default_folder_leaves_nothing(capsys, tmp_path):
@@ -433,9 +440,8 @@ def sac_runs(tmp_path_factory):
 
 def check_logs(run_dir, mode, budget=BUDGET):
     eps, ups = rows(run_dir / "episodes.csv"), rows(run_dir / "updates.csv")
-    for name, cols in (("episodes.csv", sac_adg.EPISODE_COLUMNS), ("updates.csv", sac_adg.UPDATE_COLUMNS),
-                       ("evals.csv", sac_adg.EVAL_COLUMNS)):
-        assert (run_dir / name).read_text().splitlines()[0] == ",".join(cols)
+    for name, cols in sac_adg.LOG_COLUMNS.items():
+        assert (run_dir / f"{name}.csv").read_text().splitlines()[0] == ",".join(cols)
     assert len(ups) == (budget - 500) // 25
     assert [int(r["update"]) for r in ups] == list(range(25, budget - 500 + 1, 25))
     assert [int(r["global_step"]) for r in ups] == [500 + int(r["update"]) for r in ups]
@@ -633,9 +639,13 @@ def test_evaluate_is_greedy_seeded_apart_and_draws_no_training_random_numbers():
     actor = Actor(env.observation_space.shape[0], env.action_space.shape[0], [16], env.action_space.low,
                   env.action_space.high)
     torch_state, np_state = torch.get_rng_state(), np.random.get_state()[1].copy()
-    first = sac_adg.evaluate(actor, args)
+    first, summary = sac_adg.evaluate(actor, args)
     assert torch.equal(torch.get_rng_state(), torch_state) and np.array_equal(np.random.get_state()[1], np_state)
-    assert sac_adg.evaluate(actor, args) == first and len(first) == 3 and len({tuple(r[1:]) for r in first}) > 1
+    assert sac_adg.evaluate(actor, args) == (first, summary) and len(first) == 3
+    assert [r["episode"] for r in first] == [0, 1, 2] and list(first[0]) == sac_adg.LOG_COLUMNS["evals"][1:-1]
+    assert len({tuple(r.values())[1:] for r in first}) > 1
+    success = np.mean([r["goal_reached"] for r in first])
+    assert summary == f"success {success:.2f}, {np.mean([r['paths'] for r in first]):.2f} paths per episode"
     env.close()
     env = sac_adg.make_env(sac_adg.Args(max_episode_steps=30))
     obs, _ = env.reset(seed=args.seed + sac_adg.EVAL_SEED + 2)  # episode 2 by hand: the tanh of the mean action
@@ -645,7 +655,8 @@ def test_evaluate_is_greedy_seeded_apart_and_draws_no_training_random_numbers():
             mean, _ = actor.dist(torch.as_tensor(obs)[None])
         obs, reward, terminated, truncated, _ = env.step((torch.tanh(mean) * actor.scale + actor.bias)[0].numpy())
         ret, length, done = ret + reward, length + 1, terminated or truncated
-    assert first[2][:2] == [2, f"{ret:.6g}"] and first[2][-2:] == [length, truncated and not terminated]
+    assert (first[2]["episode"], first[2]["episode_return"]) == (2, f"{ret:.6g}")
+    assert (first[2]["length"], first[2]["capped"]) == (length, truncated and not terminated)
 
 
 def test_ctrl_c_in_an_evaluation_then_resume_keeps_evals_exact(tmp_path, monkeypatch, capsys):
@@ -849,6 +860,13 @@ def pose_and_goal(obs, n_links=2):
     return q, q + np.pi * obs[2 * n_links:3 * n_links].astype(np.float64)
 
 
+def hindsight_rows(segment, arm, relabels, rng, goal_rng, arrival_goal="drawn", sent_goal=None):
+    """The copies HindsightCopies makes of a finished segment, its goals drawn from goal_rng."""
+    hindsight = sac_adg.HindsightCopies(relabels, arrival_goal, seed=0)
+    hindsight.goal_rng = goal_rng
+    return hindsight.copies(segment, arm, rng, sent_goal)
+
+
 def assert_drawn_as_the_env_draws(env, q, goal):
     """The env's goal rule (arm_env.ArmEnv, Starting State): free, at least 4 beta from q."""
     assert not env.collides(goal)
@@ -862,7 +880,7 @@ def test_hindsight_rows_take_later_free_poses_as_goals_and_the_envs_rewards(mode
     env, segment, goal = walk(mode, actions)
     n_obs = env.observation_space.shape[0]
     relabels = 3
-    copies = sac_adg.hindsight_rows(segment, env, relabels, np.random.default_rng(0),
+    copies = hindsight_rows(segment, env, relabels, np.random.default_rng(0),
                                     np.random.default_rng(1))
     assert len(copies) == relabels * len(segment)
     reached_last = 0
@@ -927,9 +945,9 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
             done = terminated or truncated
             if done or info["goal_reached"]:
                 state = rng.bit_generator.state
-                copies = sac_adg.hindsight_rows(segment, env, 4, rng, np.random.default_rng(1))
+                copies = hindsight_rows(segment, env, 4, rng, np.random.default_rng(1))
                 twin_rng.bit_generator.state = state
-                sac_adg.hindsight_rows(segment, env, 4, twin_rng, np.random.default_rng(99))
+                hindsight_rows(segment, env, 4, twin_rng, np.random.default_rng(99))
                 assert rng.bit_generator.state == twin_rng.bit_generator.state
                 rows += [("relabelled", row) for row in copies]
                 segment = []
@@ -947,12 +965,55 @@ def test_continuing_arrivals_real_and_relabelled_are_followed_by_goals_the_env_c
     assert arrivals["real"] >= 15 and arrivals["relabelled"] >= 100, arrivals
 
 
+def test_hindsight_step_is_the_env_step_and_copies_each_segment_at_its_end():
+    """HindsightCopies.step, as the loop calls it: the env step's own results; the segment's steps
+    recorded until it ends (an arrival, a collision, the time limit), then its copies, the rows
+    copies() makes of the same segment with the same generators; nothing in between."""
+    import arm_env
+    import arm_reference
+    env, twin = (arm_env.ArmEnv(mode="continuing", max_episode_steps=80) for _ in range(2))
+    controller = arm_reference.StraightLine(twin)  # toward the goal, so that some steps arrive
+    hindsight = sac_adg.HindsightCopies(2, "drawn", seed=4)
+    rng, twin_rng = np.random.default_rng(0), np.random.default_rng(0)
+    twin_goal_rng = np.random.default_rng([4, sac_adg.HINDSIGHT_GOAL_STREAM])
+    actions = np.random.default_rng(5)
+    ends = []
+    for episode in range(6):
+        env.reset(seed=episode)
+        obs = twin.reset(seed=episode)[0]
+        segment = []
+        done = False
+        while not done:
+            action = controller.act(obs) + 0.3 * actions.standard_normal(2).astype(np.float32)
+            action = np.clip(action, -1, 1)
+            pose = twin.q
+            obs, reward, terminated, truncated, info = twin.step(action)
+            segment.append((pose, action, twin.q, info["collision"]))
+            *result, copies = hindsight.step(env, action, rng)
+            assert np.array_equal(result[0], obs) and result[1:] == [reward, terminated, truncated, info]
+            done = terminated or truncated
+            if done or info["goal_reached"]:
+                expected = hindsight_rows(segment, twin, 2, twin_rng, twin_goal_rng)
+                assert len(copies) == 2 * len(segment) == len(expected)
+                assert all(np.array_equal(a, b) for a, b in zip(copies, expected))
+                assert hindsight.segment == []
+                ends.append(info["collision"])
+                segment = []
+            else:
+                assert copies == [] and len(hindsight.segment) == len(segment)
+    assert len(ends) > 6 and any(ends) and not all(ends)  # arrivals and collisions among them
+    plain = sac_adg.HindsightCopies(0, "drawn", seed=4)  # no copies: the env step alone
+    pendulum = gym.make("Pendulum-v1")
+    pendulum.reset(seed=0)
+    assert plain.step(pendulum, np.zeros(1, np.float32), rng)[-1] == [] and plain.segment == []
+
+
 def test_sent_arrival_goal_makes_the_copies_before_issue_37():
     """--her-arrival-goal sent: goals from any later pose (a colliding one too) and an arrival
     followed by the goal the arm was sent to, as the copies of the committed runs before."""
     env, segment, goal = walk("continuing", [[0.3, 1.0]] * 40)
     n_obs = env.observation_space.shape[0]
-    copies = sac_adg.hindsight_rows(segment, env, 3, np.random.default_rng(0),
+    copies = hindsight_rows(segment, env, 3, np.random.default_rng(0),
                                     np.random.default_rng(1), "sent", goal)
     rng = np.random.default_rng(0)
     for index, row in enumerate(copies):
@@ -986,10 +1047,11 @@ def test_runs_made_before_issue_37_are_stated_with_their_copies_and_scale():
 def test_her_run_stores_the_copies_and_the_papers_replay_none(tmp_path):
     tiny_sac(tmp_path / "her", her_relabels=2)
     tiny_sac(tmp_path / "plain", her_relabels=0)
-    her, plain = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False)["state"]
-                  for d in ("her", "plain"))
-    assert plain["stored"] == 150 and not plain["replay"][150:].any()
-    open_segment = len(her["segment"])
+    her_ckpt, plain_ckpt = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False) for d in ("her", "plain"))
+    her, plain = her_ckpt["state"], plain_ckpt["state"]
+    assert plain["stored"] == 150 and not plain["replay"][150:].any() and plain_ckpt["hindsight"]["segment"] == []
+    open_segment = len(her_ckpt["hindsight"]["segment"])
+    assert open_segment > 0  # the episode in progress: its copies come at its segment's end
     assert her["stored"] == 150 + 2 * (150 - open_segment)  # every closed segment's copies
     assert her["replay"][:her["stored"]].any(1).all()
 
@@ -1003,9 +1065,9 @@ def test_continuing_hindsight_run_resumes_as_uninterrupted(tmp_path):
     tiny_sac(tmp_path / "part", **{**kw, "total_steps": 250})
     tiny_sac(tmp_path / "part", **{**kw, "total_steps": 400, "resume": True})
     assert_same_run(tmp_path / "part", tmp_path / "whole")
-    state = torch.load(tmp_path / "whole" / "checkpoint.pt", weights_only=False)["state"]
+    saved = torch.load(tmp_path / "whole" / "checkpoint.pt", weights_only=False)["hindsight"]
     fresh = np.random.default_rng([1, sac_adg.HINDSIGHT_GOAL_STREAM])
-    assert state["goal_rng"].bit_generator.state != fresh.bit_generator.state  # it drew goals
+    assert saved["goal_rng"].bit_generator.state != fresh.bit_generator.state  # it drew goals
     episodes = rows(tmp_path / "whole" / "episodes.csv")
     assert sum(int(r["paths"]) for r in episodes) > 0  # arrivals, whose copies drew next goals
 
