@@ -34,8 +34,9 @@ def test_table_reads_scores_at_core_minutes_cost_and_take_off(tmp_path):
     fake_run(task / "PlanarArm-v0__fixed0.99__utd2__s1", [0, 0, 4], 600)  # the gamma 0.99 check
     for controller, k in (("straight_line", 2), ("grid_planner", 4)):
         references.write_rows(task / "references" / f"{controller}__s1.csv",
-                              [[e, 2 * (e < k), int(e < k), int(e >= k), int(e < k), 50, False]
-                               for e in range(4)])
+                              [dict(zip(references.COLUMNS, [e, 2 * (e < k), int(e < k), int(e >= k),
+                                                             int(e < k), 50, False]))
+                               for e in range(4)])  # evaluate's rows
     runs = arm_search.load(task, "goal_reached")
     refs = arm_search.floor_and_ceiling(task, "goal_reached")
     assert refs == {"straight_line": {1: 0.5}, "grid_planner": {1: 1.0}}
