@@ -21,8 +21,6 @@ the candidate without the suffix: the cut never acted on the episodic arm.)
   (continuing) at gamma 0.98, on the same kind of machine).
 """
 import argparse
-import csv
-import gzip
 from pathlib import Path
 
 import matplotlib
@@ -32,6 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import arm_search  # noqa: E402  (this folder: loading runs, took_off, at_minutes)
+import compact  # noqa: E402  (read_csv: a log's rows, gzipped or not)
 import grid  # noqa: E402
 from logs import reference_scores  # noqa: E402
 
@@ -199,7 +198,7 @@ def path_endings(folder):
     """What ends the continuing paths, per run: over training's last third (the sampled policy)
     and over the evaluations in the last 20% of steps (greedy), the paths completed, the share of
     attempted paths (completed, or cut by a collision) that a collision cut, and the steps per
-    completed path. Reads episodes.csv.gz and evals.csv; the reference controllers' rows their
+    completed path. Reads episodes.csv[.gz] and evals.csv; the reference controllers' rows their
     evaluation episodes (references/, the same episodes as the runs' evaluations)."""
     lines = ["### What ends the continuing paths", "",
              "Per attempted path (a completed one, or the one a collision cut), the share a "
@@ -214,8 +213,7 @@ def path_endings(folder):
     runs = sorted(run for run in Path(folder).iterdir()
                   if "__s" in run.name and (run / "episodes.csv.gz").exists())
     for run in runs:
-        with gzip.open(run / "episodes.csv.gz", "rt", newline="") as f:
-            episodes = list(csv.DictReader(f))
+        episodes = compact.read_csv(run / "episodes.csv")
         last_step = max(int(row["global_step"]) for row in episodes)
         late = [row for row in episodes if int(row["global_step"]) > 2 * last_step / 3]
         train = path_counts(late)
@@ -227,8 +225,7 @@ def path_endings(folder):
                      f"| {len(greedy_rows)} | {greedy[3]:.0%} | {greedy[1]:.1%} "
                      f"| {greedy[2]:.1f} |")
     for reference in sorted((Path(folder) / "references").glob("*.csv")):
-        with open(reference, newline="") as f:
-            rows = list(csv.DictReader(f))
+        rows = compact.read_csv(reference)
         counts = path_counts(rows)
         name = reference.stem.replace("__s", ", seed ").replace("_", " ")
         lines.append(f"| {name} | | | | {len(rows)} | {counts[3]:.0%} | {counts[1]:.1%} "

@@ -1,5 +1,6 @@
 """figures/arm_search.py on made-up search logs, and figures/references.py's reading of old runs."""
 import csv
+import gzip
 import json
 import sys
 from pathlib import Path
@@ -7,6 +8,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "figures")]
 import arm_search  # noqa: E402
+import arm_search37  # noqa: E402
 import references  # noqa: E402
 import sac_adg  # noqa: E402
 
@@ -94,8 +96,6 @@ def test_older_runs_get_the_defaults_they_were_made_with_back():
 
 
 def test_path_endings_count_collisions_per_attempted_path(tmp_path):
-    import arm_search37
-    import gzip
     run = tmp_path / "PlanarArmContinuing-v0__fixed0.99__fix_nocut__s1"
     run.mkdir()
     # training: 300 steps; the last third (after step 200) holds one episode of 9 paths and a
