@@ -408,6 +408,9 @@ def argument_parser():
     parser.add_argument("tasks", nargs="+", choices=sorted(GRIDS), metavar="TASK",
                         help=f"one or more of: {', '.join(sorted(GRIDS))}")
     parser.add_argument("--seeds", type=int, default=5, help="seeds 1..N per setting")
+    parser.add_argument("--first-seed", type=int, default=1,
+                        help="start at this seed (seeds FIRST..N), e.g. to share a grid's seeds "
+                             "between two queues")
     parser.add_argument("--gammas", nargs="+", metavar="GAMMA",
                         help="only these settings of the tasks' grids (default: all), e.g. "
                              "adaptive 0.7")
@@ -448,6 +451,8 @@ def collect_command(args, parser, tasks):
     words = ["python", "figures/grid.py", *tasks]
     if args.seeds != parser.get_default("seeds"):
         words += ["--seeds", str(args.seeds)]
+    if args.first_seed != parser.get_default("first_seed"):
+        words += ["--first-seed", str(args.first_seed)]
     if args.gammas:
         words += ["--gammas", *args.gammas]
     if args.variants:
@@ -481,6 +486,9 @@ def check_known(parser, option, given, a_kind, kinds, tasks, known):
 def run_grid(args, parser):
     if args.seeds < 1 or args.jobs < 1 or args.total_steps < 0:
         parser.error("--seeds and --jobs must be >= 1, --total-steps >= 0")
+    if not 1 <= args.first_seed <= args.seeds:
+        parser.error(f"--first-seed must be between 1 and --seeds ({args.seeds})")
+    seeds = range(args.first_seed, args.seeds + 1)
     tasks = list(dict.fromkeys(args.tasks))  # each once, in the order given
     check_known(parser, "--gammas", args.gammas, "a setting", "settings", tasks,
                 {gamma for task in tasks for gamma in GRIDS[task]["gammas"]})
@@ -488,12 +496,12 @@ def run_grid(args, parser):
                 {variant for task in tasks for variant in GRIDS[task].get("variants", {})})
     if args.order == "seed":
         # a queue cut short holds every setting of every task at its first seeds
-        runs = [(run_dir, cmd) for seed in range(1, args.seeds + 1) for task in tasks
+        runs = [(run_dir, cmd) for seed in seeds for task in tasks
                 for run_dir, cmd in plan(task, [seed], args.total_steps, args.runs_root,
                                          args.device, args.gammas, args.variants)]
     else:  # "task": a queue cut short holds the whole grids of the first tasks
         runs = [(run_dir, cmd) for task in tasks
-                for run_dir, cmd in plan(task, range(1, args.seeds + 1), args.total_steps,
+                for run_dir, cmd in plan(task, seeds, args.total_steps,
                                          args.runs_root, args.device, args.gammas, args.variants)]
     budget = {run_dir: args.total_steps or GRIDS[run_dir.parent.name]["total_steps"]
               for run_dir, _ in runs}

@@ -207,6 +207,20 @@ def test_gammas_runs_only_the_settings_named(tmp_path, capsys):
     assert "0.8 is not a setting of tetris" in capsys.readouterr().err
 
 
+def test_first_seed_lets_two_queues_share_a_grids_seeds(tmp_path, capsys):
+    """--first-seed K: seeds K..N only, so two queues can split one setting's seeds; a K outside
+    1..N is one error line."""
+    grid.main(["tetris", "--seeds", "4", "--first-seed", "3", "--gammas", "0.7", "--print-commands",
+               "--runs-root", str(tmp_path)])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split("--seed ")[1].split()[0] for line in lines] == ["3", "4"]
+    with pytest.raises(SystemExit) as stop:
+        grid.main(["tetris", "--seeds", "2", "--first-seed", "3", "--print-commands",
+                   "--runs-root", str(tmp_path)])
+    assert stop.value.code == 2
+    assert "--first-seed must be between 1 and --seeds (2)" in capsys.readouterr().err
+
+
 def test_the_collect_hint_names_the_options_given():
     """The command grid.py prints for collecting a grid's runs: its tasks (each once) and the
     options that change which runs they are or where they are, when not the defaults."""
@@ -219,6 +233,8 @@ def test_the_collect_hint_names_the_options_given():
     assert hint("tetris") == "python figures/grid.py tetris --collect"
     assert hint("tetris", "--seeds", "10", "--gammas", "adaptive", "0.7", "--jobs", "1") == (
         "python figures/grid.py tetris --seeds 10 --gammas adaptive 0.7 --collect")
+    assert hint("tetris", "--seeds", "4", "--first-seed", "3") == (
+        "python figures/grid.py tetris --seeds 4 --first-seed 3 --collect")
     assert hint("tetris", "arm_episodic", "tetris", "--seeds", "5", "--order", "task") == (
         "python figures/grid.py tetris arm_episodic --collect")  # 5 seeds: the default
     assert hint("arm_continuing", "--total-steps", "1000", "--runs-root", "/tmp/my runs",
