@@ -124,7 +124,7 @@ ARM37_CONTINUING.update({
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=9_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
-                   # 3 evaluations (150 games) in a run's last 20%
+                   # 4 evaluations (200 games) in a run's last 20%: at 7.5M, 8M, 8.5M and 9M steps
                    args=["--eval-every", "500000"]),
     # the arm grids: sac_adg.py's defaults, the paper's goals anywhere. Their committed logs
     # (figures/data/arm_*) are issue 26's, made on the earlier scale (beta 0.15) with the copies
@@ -400,6 +400,45 @@ def reap(proc, run_dir, started, wait=False):
     return code
 
 
+def stop_runs(running, started):
+    """Ctrl-C to each running process (it saves a checkpoint and ends), then reap and time each.
+    os.kill, not Popen.send_signal: that first polls, and so reaps a process that has just ended
+    without timing it (reap() would then log it at 0 s); an ended, unreaped process keeps its pid,
+    so the signal cannot reach another process."""
+    for proc, _ in running.values():
+        os.kill(proc.pid, signal.SIGINT)
+    for run_dir, (proc, log) in running.items():
+        reap(proc, run_dir, started[run_dir], wait=True)
+        log.close()
+
+
+class StopSignals(list):
+    """The stop signals caught so far, and the handlers they replaced."""
+    previous = {}
+
+
+def catch_stop_signals():
+    """A list that Ctrl-C (SIGINT) and SIGTERM append their signal numbers to, in place of
+    Python's KeyboardInterrupt and of ending the process: grid.py's loop checks it. The handlers
+    they replace are kept in the list's `previous` (restore_signals puts them back)."""
+    caught = StopSignals()
+    caught.previous = {number: signal.getsignal(number) for number in (signal.SIGINT,
+                                                                       signal.SIGTERM)}
+
+    def ask_to_stop(signum, frame):
+        caught.append(signum)
+
+    signal.signal(signal.SIGINT, ask_to_stop)
+    signal.signal(signal.SIGTERM, ask_to_stop)
+    return caught
+
+
+def restore_signals(caught):
+    """Put back the handlers that catch_stop_signals replaced."""
+    for number, handler in caught.previous.items():
+        signal.signal(number, handler)
+
+
 def argument_parser():
     """grid.py's command line."""
     parser = argparse.ArgumentParser(
@@ -538,8 +577,9 @@ def run_grid(args, parser):
         print(f"{task}: {len(mine)} runs, {len(mine) - left} finished, {left} to go, "
               f"{budget[mine[0]]:,} steps each")
     print(f"{args.jobs} at a time")
-    # also when started in the background (nohup ... &)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Ctrl-C and SIGTERM (also when started in the background, nohup ... &) ask the loop to stop
+    # between two passes, never inside reap()
+    stop_signals = catch_stop_signals()
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed, started = {}, [], {}
     def progress():
@@ -548,38 +588,34 @@ def run_grid(args, parser):
 
     bar = tqdm(total=sum(budget.values()), initial=progress(), unit="step", unit_scale=True,
                smoothing=0.05)
-    try:
-        while todo or running:
-            while todo and len(running) < args.jobs:
-                run_dir, cmd = todo.pop(0)
-                # the command's --total-steps extends it
-                resume = ["--resume"] if states[run_dir] == "resume" else []
-                # cut off before its first checkpoint: start over
-                if not resume and run_dir.exists():
-                    shutil.rmtree(run_dir)
-                run_dir.mkdir(parents=True, exist_ok=True)
-                log = open(run_dir / "stdout.log", "a")
-                started[run_dir] = (time.monotonic(), steps_done(run_dir))
-                running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume,
-                                                     stdout=log, stderr=subprocess.STDOUT,
-                                                     env=env, cwd=ROOT), log)
-            time.sleep(5)
-            for run_dir, (proc, log) in list(running.items()):
-                if reap(proc, run_dir, started[run_dir]) is not None:
-                    log.close()
-                    del running[run_dir]
-                    states[run_dir] = "finished" if proc.returncode == 0 else "failed"
-                    if proc.returncode != 0:
-                        failed.append(run_dir)
-            bar.update(progress() - bar.n)
-            bar.set_postfix(running=len(running), failed=len(failed))
-    except KeyboardInterrupt:
+    while (todo or running) and not stop_signals:
+        while todo and len(running) < args.jobs:
+            run_dir, cmd = todo.pop(0)
+            # the command's --total-steps extends it
+            resume = ["--resume"] if states[run_dir] == "resume" else []
+            # cut off before its first checkpoint: start over
+            if not resume and run_dir.exists():
+                shutil.rmtree(run_dir)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            log = open(run_dir / "stdout.log", "a")
+            started[run_dir] = (time.monotonic(), steps_done(run_dir))
+            running[run_dir] = (subprocess.Popen([sys.executable] + cmd[1:] + resume,
+                                                 stdout=log, stderr=subprocess.STDOUT,
+                                                 env=env, cwd=ROOT), log)
+        time.sleep(5)
+        for run_dir, (proc, log) in list(running.items()):
+            if reap(proc, run_dir, started[run_dir]) is not None:
+                log.close()
+                del running[run_dir]
+                states[run_dir] = "finished" if proc.returncode == 0 else "failed"
+                if proc.returncode != 0:
+                    failed.append(run_dir)
+        bar.update(progress() - bar.n)
+        bar.set_postfix(running=len(running), failed=len(failed))
+    if stop_signals:
         print("\nstopping: the runs save a checkpoint; run the same command again to resume")
-        for proc, _ in running.values():
-            proc.send_signal(signal.SIGINT)
-        for run_dir, (proc, log) in running.items():
-            reap(proc, run_dir, started[run_dir], wait=True)
-            log.close()
+        stop_runs(running, started)
+    restore_signals(stop_signals)
     bar.close()
     for run_dir in failed:
         print(f"failed: {run_dir} (see its stdout.log)")

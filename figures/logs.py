@@ -232,11 +232,18 @@ def was_resumed(run):
 
 def timed_processes(run):
     """The run's process_cpu.csv columns (grid.py: a row per process), or None unless grid.py timed
-    every process of the run (its first row starts at step 0)."""
+    every process of the run: its first row starts at step 0, and no process that ran over a
+    minute logged no CPU (grid.py before its reap() held off Ctrl-C could log a finished process
+    at 0 s: Tetris adaptive seed 9)."""
     if not (run / "process_cpu.csv").exists():
         return None
     processes = read_csv(run / "process_cpu.csv")
-    return processes if "start_step" in processes and processes["start_step"][0] == 0 else None
+    if "start_step" not in processes or processes["start_step"][0] != 0:
+        return None
+    lost = (processes["cpu_s"] <= 0) & (processes["wall_s"] > 60)
+    if lost.any():
+        return None
+    return processes
 
 
 def non_training_share(run):

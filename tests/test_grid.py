@@ -145,6 +145,33 @@ def test_each_process_logs_its_cpu_time(tmp_path):
     assert float(rows[1]["cpu_s"]) < 0.5 and [r["start_step"] for r in rows] == ["0", "4096"]
 
 
+def test_stopping_times_a_process_that_ended_just_before(tmp_path):
+    """Ctrl-C reaches grid.py just after a run's process ended, before the loop reaped it: stopping
+    still logs that process's CPU (Popen.send_signal once reaped it untimed, and the run's row read
+    -0.0 s); and the stop signals are caught into a list, not raised."""
+    import csv
+    import os
+    import signal
+    import subprocess
+    burn = subprocess.Popen([sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.5: pass"])
+    while open(f"/proc/{burn.pid}/stat").read().split(") ")[1][0] != "Z":  # ended, not reaped
+        time.sleep(0.05)
+    log = open(tmp_path / "stdout.log", "a")
+    grid.stop_runs({tmp_path: (burn, log)}, {tmp_path: (time.monotonic() - 1, 0)})
+    rows = list(csv.DictReader(open(tmp_path / "process_cpu.csv")))
+    assert len(rows) == 1 and 0.5 <= float(rows[0]["cpu_s"]) < 2.0
+    previous = {n: signal.getsignal(n) for n in (signal.SIGINT, signal.SIGTERM)}
+    caught = grid.catch_stop_signals()
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.1)
+        assert caught == [signal.SIGINT, signal.SIGTERM]
+    finally:
+        grid.restore_signals(caught)
+    assert {n: signal.getsignal(n) for n in previous} == previous
+
+
 def test_several_tasks_share_one_queue_seed_by_seed(tmp_path, capsys):
     grid.main(["tetris", "arm_continuing", "--seeds", "2", "--print-commands", "--runs-root", str(tmp_path)])
     lines = capsys.readouterr().out.splitlines()
