@@ -1,15 +1,20 @@
-"""Watch a trained agent play: a run folder or its checkpoint.pt, from ppo_adg.py or sac_adg.py.
+"""Watch a trained agent play: a run folder or its checkpoint.pt, from ppo_adg.py or sac_adg.py,
+or one of the policies committed in trained/.
 
-    python play.py runs/Tetris-v0__adaptive__s1          # Tetris, one greedy game as ANSI text
+    python play.py --trained arm                         # trained arm episodes, in seconds:
+    python play.py --trained arm-continuing              # play.png, play.gif in runs/play/NAME/
+    python play.py runs/Tetris-v0__adaptive__s1          # your run: one greedy game as ANSI text
     python play.py runs/PlanarArm-v0__adaptive__s1       # the arm: play.png and play.gif in the
                                                          # run folder
+    python play.py RUN_DIR --save-policy trained/x.pt    # a run's policy alone (kB, not MB)
 
 A ppo_adg.py checkpoint plays one game with the most probable action at every step, drawn in the
 terminal where the env renders text. A sac_adg.py checkpoint renders episodes of its deterministic
 policy (the tanh of the mean action) to a PNG strip of 6 frames per episode and, with pillow (a
-matplotlib dependency), a GIF, written beside the checkpoint.
+matplotlib dependency), a GIF, written beside the checkpoint (or to --out).
 """
 import argparse
+import json
 import math
 import os
 import sys
@@ -18,6 +23,12 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
+
+ROOT = os.path.dirname(os.path.abspath(__file__))
+# the policies committed in trained/ (trained/README.md names the run each came from)
+TRAINED = {"arm": "arm_episodic.pt", "arm-continuing": "arm_continuing.pt"}
+# what a policy file keeps of a checkpoint: enough to play it and to name the run it came from
+POLICY_KEYS = ("agent", "args", "actor")
 
 
 def play_ppo(checkpoint, seed, delay=0.05):
@@ -103,9 +114,9 @@ def play_sac(checkpoint, out_dir, episodes=3, seed=10_000):
     return written
 
 
-def play(path, seed=10_000, episodes=3):
-    """Play the checkpoint at `path` (a checkpoint.pt or its run folder) with the agent that made
-    it. Raises ValueError (one line) for anything that is not such a checkpoint."""
+def load(path):
+    """The checkpoint at `path` (a checkpoint.pt, its run folder, or a policy file) and the file's
+    path. Raises ValueError (one line) for anything that is not a checkpoint of either agent."""
     path = os.path.join(path, "checkpoint.pt") if os.path.isdir(path) else path
     if not os.path.isfile(path):
         raise ValueError(f"no checkpoint at {path}")
@@ -115,28 +126,87 @@ def play(path, seed=10_000, episodes=3):
     except Exception as e:  # noqa: BLE001 (any unreadable file is the same one-line error)
         raise ValueError(f"cannot read {path}: {e}") from None
     agent = checkpoint.get("agent") if isinstance(checkpoint, dict) else None
-    if agent == "ppo_adg":
-        return play_ppo(checkpoint, seed)
-    if agent == "sac_adg":
-        return play_sac(checkpoint, os.path.dirname(os.path.abspath(path)), episodes, seed)
-    raise ValueError(f"{path} is not a checkpoint of ppo_adg.py or sac_adg.py")
+    if agent not in ("ppo_adg", "sac_adg") or "actor" not in checkpoint:
+        raise ValueError(f"{path} is not a checkpoint of ppo_adg.py or sac_adg.py")
+    return checkpoint, path
+
+
+def play(path, seed=10_000, episodes=3, out_dir=None, delay=0.05):
+    """Play the checkpoint at `path` (a checkpoint.pt, its run folder, or a policy file) with the
+    agent that made it; an arm checkpoint's play.png / play.gif go to out_dir (default: beside the
+    checkpoint). Raises ValueError (one line) for anything that is not such a checkpoint."""
+    checkpoint, path = load(path)
+    if checkpoint["agent"] == "ppo_adg":
+        return play_ppo(checkpoint, seed, delay)
+    if out_dir is None:
+        out_dir = os.path.dirname(os.path.abspath(path))
+    os.makedirs(out_dir, exist_ok=True)
+    return play_sac(checkpoint, out_dir, episodes, seed)
+
+
+def save_policy(path, out):
+    """Write the policy of the checkpoint at `path` to `out`: the actor's weights and the run's
+    arguments (what play() needs), the step it reached, its discounts and the machines and code
+    that made it (made_by.json, where the run folder has one). The replay memory, critics and
+    optimiser stay behind: a few hundred kB where a SAC checkpoint holds about 200 MB."""
+    checkpoint, path = load(path)
+    policy = {key: checkpoint[key] for key in POLICY_KEYS}
+    run_dir = os.path.dirname(os.path.abspath(path))
+    policy["run"] = checkpoint["args"].get("run_dir") or run_dir
+    state = checkpoint.get("state", {})
+    policy["reached"] = {key: state[key] for key in ("global_step", "gamma1", "gamma2")
+                         if key in state}
+    made_by = os.path.join(run_dir, "made_by.json")
+    if os.path.isfile(made_by):
+        with open(made_by) as f:
+            policy["made_by"] = json.load(f)
+    folder = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(folder):
+        raise ValueError(f"--save-policy: no folder {folder}")
+    torch.save(policy, out)
+    print(f"wrote {out} ({os.path.getsize(out) / 1e3:.0f} kB) from {path}")
+    return out
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+    parser = argparse.ArgumentParser(prog="play.py", description=__doc__.split("\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.error = lambda message: parser.exit(2, f"{parser.prog}: error: {message} (see --help)\n")
-    parser.add_argument("checkpoint", help="a run folder or its checkpoint.pt")
+    parser.add_argument("checkpoint", nargs="?",
+                        help="a run folder, its checkpoint.pt, or a policy file")
+    parser.add_argument("--trained", choices=sorted(TRAINED),
+                        help="play a policy committed in trained/ (no training needed): "
+                             "arm (episodic), arm-continuing")
     parser.add_argument("--seed", type=int, default=10_000,
                         help="seed of the game's pieces / the first episode "
                              "(apart from the training seeds)")
     parser.add_argument("--episodes", type=int, default=3,
                         help="episodes rendered (sac_adg.py checkpoints)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="folder for an arm checkpoint's play.png and play.gif (default: "
+                             "beside the checkpoint; runs/play/NAME for --trained)")
+    parser.add_argument("--delay", type=float, default=0.05,
+                        help="seconds between two Tetris placements on screen")
+    parser.add_argument("--save-policy", metavar="PATH",
+                        help="instead of playing, write the checkpoint's policy (weights, "
+                             "arguments, where it came from) to PATH, as trained/ holds them")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
+    if args.delay < 0:
+        parser.error("--delay must be >= 0")
+    if (args.checkpoint is None) == (args.trained is None):
+        parser.error("give a run folder or checkpoint, or --trained NAME (one of them)")
+    path = args.checkpoint
+    out_dir = args.out
+    if args.trained is not None:
+        path = os.path.join(ROOT, "trained", TRAINED[args.trained])
+        if out_dir is None:
+            out_dir = os.path.join("runs", "play", args.trained)
     try:
-        return play(args.checkpoint, args.seed, args.episodes)
+        if args.save_policy is not None:
+            return save_policy(path, args.save_policy)
+        return play(path, args.seed, args.episodes, out_dir, args.delay)
     except ValueError as e:
         print(f"play.py: error: {e}", file=sys.stderr)
         sys.exit(2)

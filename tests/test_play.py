@@ -89,7 +89,66 @@ def test_sac_checkpoint_of_an_older_version_plays_with_the_defaults_it_was_made_
     assert [Path(p) for p in written] == [old / "play.png", old / "play.gif"]
 
 
+def test_a_saved_policy_plays_as_its_checkpoint(runs, tmp_path, capsys):
+    """--save-policy keeps what play() needs (kB, not the checkpoint's replay memory) and the run it
+    came from: the policy plays the same greedy game, and the arm's frames."""
+    policy = tmp_path / "tetris_policy.pt"
+    play.main([str(runs["ppo"]), "--save-policy", str(policy)])
+    saved = torch.load(policy, weights_only=False)
+    assert set(saved) >= {"agent", "args", "actor", "run", "reached"}
+    assert saved["run"] == str(runs["ppo"]) and saved["reached"]["global_step"] == 512
+    checkpoint = torch.load(runs["ppo"] / "checkpoint.pt", weights_only=False)
+    assert play.play_ppo(saved, 3, delay=0) == play.play_ppo(checkpoint, 3, delay=0)
+    arm_policy = tmp_path / "arm_policy.pt"
+    play.main([str(runs["sac"]), "--save-policy", str(arm_policy)])
+    assert arm_policy.stat().st_size < (runs["sac"] / "checkpoint.pt").stat().st_size / 5
+    written = play.main([str(arm_policy), "--episodes", "1", "--out", str(tmp_path / "frames")])
+    assert [Path(p) for p in written] == [tmp_path / "frames" / "play.png",
+                                         tmp_path / "frames" / "play.gif"]
+
+
+@pytest.mark.parametrize("name", sorted(play.TRAINED))
+def test_the_trained_policies_are_small_and_name_their_committed_runs(name):
+    """trained/: each policy ≤ 2 MB, made by a finished adaptive run whose logs are committed under
+    figures/data/ and named in trained/README.md."""
+    path = ROOT / "trained" / play.TRAINED[name]
+    assert path.stat().st_size <= 2_000_000
+    policy = torch.load(path, weights_only=False)
+    assert policy["args"]["gamma"] == "adaptive" and "made_by" in policy
+    logs = ROOT / "figures" / "data" / Path(policy["run"]).relative_to("runs/grid")
+    assert (logs / "final.json").exists() and (logs / "evals.csv").exists()
+    assert policy["reached"]["global_step"] == policy["args"]["total_steps"]
+    row = [line for line in (ROOT / "trained" / "README.md").read_text().splitlines()
+           if line.startswith(f"| `{name}` |")]
+    assert len(row) == 1 and str(logs.relative_to(ROOT)) in row[0] and path.name in row[0]
+
+
+def test_a_trained_arm_policy_plays_without_training(tmp_path):
+    """python play.py --trained arm, as a new user runs it: the frames in runs/play/arm/ under the
+    folder it runs from."""
+    p = subprocess.run([sys.executable, str(ROOT / "play.py"), "--trained", "arm", "--episodes", "1"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "runs" / "play" / "arm" / "play.png").stat().st_size > 1000
+    assert "wrote runs/play/arm/play.png" in p.stdout
+
+
 # ---- anything else: one line, exit 2 ----------------------------------------------------------
+@pytest.mark.parametrize("argv, words", [
+    ([], ["give a run folder or checkpoint, or --trained NAME"]),
+    (["some_run", "--trained", "arm"], ["one of them"]),
+    (["--trained", "chess"], ["invalid choice: 'chess'"]),
+    (["--trained", "arm", "--delay", "-1"], ["--delay must be >= 0"]),
+])
+def test_bad_command_lines(argv, words, capsys):
+    assert_play_error(capsys, argv, *words)
+
+
+def test_save_policy_into_a_missing_folder(runs, tmp_path, capsys):
+    assert_play_error(capsys, [str(runs["sac"]), "--save-policy", str(tmp_path / "no" / "p.pt")],
+                      "--save-policy: no folder", str(tmp_path / "no"))
+
+
 def test_nonexistent_path_from_the_shell(tmp_path):
     missing = tmp_path / "no_such_run"
     p = subprocess.run([sys.executable, "play.py", str(missing)], cwd=ROOT, capture_output=True, text=True,
