@@ -11,8 +11,9 @@ names do not matter) and writes:
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
   against its steps (placements, env steps), mean over seeds with a 95% bootstrap band (resampling
   seeds);
-- fig08/12/14_*_eval.png: the greedy evaluations, mean over seeds, its 95% t band over the eval
-  score's window, and each setting's eval score with its t CI beside (as the eval tables);
+- fig08/12/14_*_eval.png: the greedy evaluations, a panel per setting: mean over seeds, its 95%
+  t band over the eval score's window clipped at the measure's bounds, and a panel of each
+  seed's eval score beside each setting's mean and t CI (as the eval tables);
 - fig09/13/15_*_gamma.png: gamma against training steps (log axis), every seed thin and the mean
   bold;
 - fig_null_meeting.png: each task's meeting points against a coin-flip replay of Eq. 12;

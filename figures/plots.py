@@ -6,8 +6,10 @@ coin-flip null, the order of Eq. 12's moves, and each adaptive seed's eval score
 
 import matplotlib
 import matplotlib.colors
+import matplotlib.lines
 import matplotlib.patches
 import matplotlib.ticker
+import matplotlib.transforms
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -174,11 +176,38 @@ def seed_curves(by_seed):
     return steps, stack, mean, low, high
 
 
+# What each task's measure can take, (lowest, highest), None where it has no bound: a t interval
+# is symmetric, so over seeds that differ widely near a bound it reaches past it.
+MEASURE_BOUNDS = {"tetris": (0.0, None), "arm_episodic": (0.0, 1.0),
+                  "arm_continuing": (0.0, None)}
+# the captions' words for that clipping
+CLIP_NOTES = {"tetris": "clipped at 0 (lines cannot be negative)",
+              "arm_episodic": "clipped to [0, 1] (a success ratio)",
+              "arm_continuing": "clipped at 0 (paths cannot be negative)"}
+
+
+def clip_to_measure(task, values):
+    """`values` (an interval's ends) clipped to what the task's measure can take."""
+    low, high = MEASURE_BOUNDS[task]
+    return np.clip(values, low, high)
+
+
+def score_interval(task, values):
+    """(low, high) of a setting's eval score: the eval table's 95% t CI over its seeds (with 5
+    seeds a bootstrap would cover about 85%), clipped to what the measure can take; the one
+    seed's score with one seed."""
+    if len(values) < 2:
+        return float(values[0]), float(values[0])
+    low, high = clip_to_measure(task, t_interval(values))
+    return float(low), float(high)
+
+
 def zoomed_range(values, lines):
-    """(bottom, top, lines within) of an eval panel's y axis: `values` (what the eval scores rest
-    on) and those of `lines` ({name: level}: reference lines, the take-off threshold) within one
-    span of them, with 8% margins; an axis that would start within 20% of its top from 0 starts
-    at 0."""
+    """(bottom, top, lines within) of an eval figure's y axis: every one of `values` (each seed's
+    evaluations and eval score, the bands and bars) and those of `lines` ({name: level}: reference
+    lines, the take-off threshold) within one span of them, with 8% margins; an axis that would
+    start within 20% of its top from 0 starts at 0. A line farther out is left off: drawing it
+    would squash the settings' differences."""
     low, high = min(values), max(values)
     span = high - low
     within = {name: level for name, level in lines.items()
@@ -195,45 +224,59 @@ def zoomed_range(values, lines):
     return bottom, top, within
 
 
-def overlaps(curves, height):
-    """{setting: the other settings whose mean stays within 1.5% of the axis height of its own at
-    every evaluation both have}: lines a reader could not tell apart."""
-    found = {setting: [] for setting in curves}
-    for setting, (steps, _, mean, _, _) in curves.items():
-        for other, (other_steps, _, other_mean, _, _) in curves.items():
-            shared = np.intersect1d(steps, other_steps)
-            if other == setting or not len(shared):
-                continue
-            gap = np.abs(mean[np.isin(steps, shared)] - other_mean[np.isin(other_steps, shared)])
-            if gap.max() <= 0.015 * height:
-                found[setting].append(other)
-    return found
+def eval_values(evals):
+    """(inside, before): every seed's evaluations in its eval score's window (its last 20% of
+    steps: the values an eval figure's y axis must hold, each seed's score a mean of them) and
+    those before it."""
+    inside = []
+    before = []
+    for by_seed in evals.values():
+        for steps, means in by_seed.values():
+            window = steps > (1 - EVAL_LAST) * steps[-1]
+            inside += [float(value) for value in means[window]]
+            before += [float(value) for value in means[~window]]
+    return inside, before
+
+
+def eval_grid(settings):
+    """(rows, columns) of an eval figure: a panel per setting and one for the eval scores, in two
+    rows from four panels on."""
+    cells = len(settings) + 1
+    rows = 1 if cells <= 3 else 2
+    return rows, -(-cells // rows)
+
+
+def seed_offsets(values):
+    """x offsets of a setting's seed dots left of its bar: by rank, in three columns, so that
+    seeds with close scores stand side by side."""
+    ranks = np.argsort(np.argsort(values, kind="stable"), kind="stable")
+    return -0.22 + 0.09 * (ranks % 3 - 1)
 
 
 def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=None):
-    """The task's measure in the greedy evaluations against env steps: each setting's mean over
-    seeds where every seed has an evaluation (all seeds of a setting share a budget), each seed
-    faint, no smoothing; over the eval scores' last 20% of steps a band, the 95% t interval over
-    seeds at each evaluation. A narrow panel beside it: each setting's eval score, mean and 95% t
-    CI, as the eval table gives them. The y axis spans those bands and bars and the reference lines
-    near them (zoomed_range); a line beyond it is named in the legend. counts: the legend's seed
-    count per setting, as drawn_runs gives it."""
-    fig, (ax, side) = plt.subplots(1, 2, figsize=(10.5, 4.6), sharey=True,
-                                   gridspec_kw=dict(width_ratios=[5, 1.2]))
-    curves = {setting: seed_curves(evals[setting]) for setting in sorted(evals, key=setting_order)}
+    """The task's measure in the greedy evaluations against env steps, a panel per setting on
+    shared axes: each seed faint, the mean over seeds bold (at the steps every seed has, no
+    smoothing), over the eval score's window (its last 20% of steps) a band, the 95% t interval
+    over seeds clipped to what the measure can take; the first adaptive setting's mean faint in
+    the others' panels; the reference lines. The last panel: each seed's eval score, and each
+    setting's mean and t CI as the eval table gives them (clipped likewise). The y axis holds
+    every seed's evaluations in its eval score's window, every band and bar and the reference
+    lines near them (zoomed_range); the caption counts earlier evaluations beyond it, the legend
+    names a line beyond it. counts: each setting's seed count, as drawn_runs gives it."""
+    settings = sorted(evals, key=setting_order)
+    curves = {setting: seed_curves(evals[setting]) for setting in settings}
     end = max(steps[-1] for by_seed in evals.values() for steps, _ in by_seed.values())
     window_start = (1 - EVAL_LAST) * end
     scores = eval_scores(evals)
-    bars = {}
-    for setting, values in scores.items():
-        if len(values) > 1:
-            bars[setting] = t_interval(values)
-        else:
-            bars[setting] = (values[0], values[0])
-    shown = []
-    for setting, (steps, _, mean, low, high) in curves.items():
+    bars = {setting: score_interval(task, scores[setting]) for setting in settings}
+    bands = {}
+    for setting, (steps, _, _, low, high) in curves.items():
         inside = steps > window_start
-        shown += list(mean[inside]) + list(low[inside]) + list(high[inside]) + list(bars[setting])
+        bands[setting] = (steps[inside], clip_to_measure(task, low[inside]),
+                          clip_to_measure(task, high[inside]))
+    shown, before = eval_values(evals)
+    shown += [v for bar in bars.values() for v in bar]
+    shown += [float(v) for _, low, high in bands.values() for v in np.concatenate([low, high])]
     seeds = sorted(set().union(*evals.values()))  # the drawn seeds' evaluation episodes
     levels = {}
     for name, by_seed in (references or {}).items():
@@ -244,66 +287,102 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
     if took_off is not None:
         lines["took off"] = took_off
     bottom, top, within = zoomed_range(shown, lines)
-    close = overlaps(curves, top - bottom)
-    for place, (setting, (steps, stack, mean, low, high)) in enumerate(curves.items()):
-        line = style(setting)
-        for values in stack:
-            ax.plot(steps, values, color=line["color"], lw=0.5, alpha=0.3, zorder=1)
-        inside = steps > window_start
-        if len(stack) > 1:
-            ax.fill_between(steps[inside], low[inside], high[inside], color=line["color"],
-                            alpha=0.15, lw=0, zorder=2)
-        name = f"{label(setting)} ({counts[setting]}"
-        if close[setting]:
-            name += "; overlaps " + ", ".join(label(other) for other in close[setting])
-        ax.plot(steps, mean, **line, ms=4, label=name + ")")
-        low_bar, high_bar = bars[setting]
-        score = np.mean(scores[setting])
-        side.errorbar(place, score, yerr=[[score - low_bar], [high_bar - score]],
-                      color=line["color"], marker=line["marker"], ms=6, capsize=3, lw=1.4,
-                      zorder=line["zorder"])
-    side.set_xticks(range(len(curves)), [label(setting) for setting in curves], rotation=90,
-                    fontsize=7)
-    side.set_xlim(-0.7, len(curves) - 0.3)
-    side.set_title("eval score:\nmean, 95% t CI", fontsize=8)
-    ax.axvspan(window_start, end, color="0.92", zorder=0,
-               label=f"eval score: last {EVAL_LAST:.0%} of {STEP_UNITS[task]}")
+    below = sum(value < bottom for value in before)
+    above = sum(value > top for value in before)
     controllers = {REFERENCES[key]: key for key in REFERENCES}
+    rows, cols = eval_grid(settings)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(7.0, 2.45 * cols), 2.35 * rows + 1.9),
+                             squeeze=False, layout="constrained")
+    panels = list(axes.flat)
+    side = panels[-1]  # bottom right: its tick labels on the right take no room between panels
+    for ax in panels[len(settings):-1]:
+        ax.set_visible(False)
+    adaptive = next((s for s in settings if s.startswith("adaptive")), None)
+
+    def level_lines(ax):
+        """The reference lines and the take-off threshold within the axis."""
+        for name, level in levels.items():
+            if name in within:
+                ax.axhline(level, **REFERENCE_STYLES[controllers[name]], zorder=2.5)
+        if took_off is not None and "took off" in within:
+            ax.axhline(took_off, **TOOK_OFF_STYLE, zorder=2.5)
+
+    for ax, setting in zip(panels, settings):
+        steps, stack, mean, _, _ = curves[setting]
+        line = style(setting)
+        ax.axvspan(window_start, end, color="0.92", zorder=0)
+        for values in stack:
+            ax.plot(steps, values, color=line["color"], lw=0.6, alpha=0.35, zorder=1)
+        band_steps, low, high = bands[setting]
+        if len(stack) > 1:
+            ax.fill_between(band_steps, low, high, color=line["color"], alpha=0.25, lw=0,
+                            zorder=2)
+        if adaptive and setting != adaptive:
+            ax.plot(curves[adaptive][0], curves[adaptive][2], color=color(adaptive), lw=1.3,
+                    alpha=0.4, zorder=2.2)
+        level_lines(ax)
+        ax.plot(steps, mean, **dict(line, lw=min(line["lw"], 2.2)), ms=3)
+        ax.set_title(f"{label(setting)} ({counts[setting]})", color=line["color"], fontsize=9.5)
+        step_axis(ax, task)
+        ax.set_xlabel(STEP_UNITS[task], fontsize=8.5)
+        ax.set_xlim(0, end * 1.02)
+        ax.set_ylim(bottom, top)  # the same axes in every panel
+        ax.tick_params(labelsize=8.5, labelleft=ax.get_subplotspec().is_first_col())
+    for place, setting in enumerate(settings):
+        line = style(setting)
+        values = np.array(scores[setting])
+        side.scatter(place + seed_offsets(values), values, s=14, facecolors="none",
+                     edgecolors=line["color"], lw=0.9, zorder=4)
+        score = values.mean()
+        low_bar, high_bar = bars[setting]
+        side.errorbar(place + 0.18, score, yerr=[[score - low_bar], [high_bar - score]],
+                      color=line["color"], marker=line["marker"], ms=5, capsize=3, lw=1.4,
+                      zorder=line["zorder"])
+    level_lines(side)
+    side.set_xticks(range(len(settings)), [label(setting) for setting in settings],
+                    rotation=90, fontsize=8.5)
+    side.set_xlim(-0.6, len(settings) - 0.4)
+    side.set_title("eval score: each seed (○),\nmean and 95% t CI", fontsize=9.5)
+    side.yaxis.tick_right()  # on the left it would push the panels of its column apart
+    side.tick_params(axis="y", labelsize=8.5)
+    side.set_ylim(bottom, top)
+    handles = [matplotlib.patches.Patch(color="0.92", label=f"the eval score's window: the "
+                                        f"last {EVAL_LAST:.0%} of {STEP_UNITS[task]}")]
+    if adaptive:
+        handles.append(matplotlib.lines.Line2D([], [], color=color(adaptive), lw=1.3, alpha=0.4,
+                                               label=f"{label(adaptive)}: its mean, faint in "
+                                               "the other panels"))
     for name, level in levels.items():
-        line = REFERENCE_STYLES[controllers[name]]
-        if name in within:
-            ax.axhline(level, **line, zorder=2.5, label=f"{name}: {level:.3g}")
-            side.axhline(level, **line, zorder=2.5)
-            continue
-        # only its legend entry: drawing it would squash the settings' differences
-        where = "above"
-        if level < bottom:
-            where = "below"
-        ax.plot([], [], **line, label=f"{name}: {level:.3g}, {where} the axis")
+        where = "" if name in within else (", above the axis" if level > top
+                                           else ", below the axis")
+        handles.append(matplotlib.lines.Line2D([], [], **REFERENCE_STYLES[controllers[name]],
+                                               label=f"{name}: {level:.3g}{where}"))
     if took_off is not None:  # the take-off table's threshold
-        name = f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g})"
-        if "took off" not in within:
-            name += ", off the axis"
-        ax.axhline(took_off, **TOOK_OFF_STYLE, zorder=2.5, label=name)
-    ax.set_ylim(bottom, top)
-    name = TASKS[task][0].replace(".png", "_eval.png")
+        where = "" if "took off" in within else ", off the axis"
+        handles.append(matplotlib.lines.Line2D(
+            [], [], **TOOK_OFF_STYLE,
+            label=f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g}){where}"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(2, len(handles)),
+               fontsize=9, frameon=False)
     ylabel = {"tetris": "greedy lines per game",
               "arm_episodic": "success ratio (deterministic policy)",
               "arm_continuing": "paths per episode (deterministic policy)"}[task]
     if cap and task == "arm_continuing":
-        ylabel = f"paths per episode, cut at {cap:,} steps\n(deterministic policy)"
-    step_axis(ax, task)
-    ax.set_ylabel(ylabel)
-    zoom = (f"y axis: the bands and eval scores of the last {EVAL_LAST:.0%} of "
-            f"{STEP_UNITS[task]} and the reference lines near them")
-    if bottom > 0:
-        zoom += f"; it starts at {bottom:.3g}, not 0 (earlier evaluations run below it)"
-    fig.suptitle(f"{figure_title(TASKS[task][0], task, 'greedy evaluations')}: mean over seeds "
-                 "(seeds faint, no smoothing); band: its 95% t interval over seeds at each "
-                 f"evaluation of the eval score's window\n{zoom}", x=0.01, ha="left", fontsize=8)
-    handles, names = ax.get_legend_handles_labels()
-    side.legend(handles, names, fontsize=7, loc="upper left", bbox_to_anchor=(1.08, 1.0))
-    fig.tight_layout()
+        ylabel = f"paths per episode, cut at {cap:,} steps (deterministic policy)"
+    fig.supylabel(ylabel, fontsize=9.5)
+    title = figure_title(TASKS[task][0], task, "greedy evaluations")
+    hidden = [f"{count} run {where} it" for count, where in ((below, "below"), (above, "above"))
+              if count]
+    axis = "The y axis holds every evaluation of every seed."
+    if hidden:
+        axis = ("The y axis holds every seed's evaluations in the window (of the earlier ones, "
+                f"{' and '.join(hidden)}).")
+    fig.suptitle(f"{title}, a panel per setting on the same axes, no smoothing: each seed faint, "
+                 "the mean over seeds bold;\nband over the eval score's window: the 95% t "
+                 f"interval over seeds, {CLIP_NOTES[task]}. Last panel: each seed's eval "
+                 f"score,\nthe mean and its 95% t CI over seeds (clipped likewise). {axis}",
+                 x=0.01, ha="left", fontsize=9)
+    name = TASKS[task][0].replace(".png", "_eval.png")
     fig.savefig(out / name, dpi=120)
     plt.close(fig)
     return out / name
@@ -439,53 +518,118 @@ EVAL_LABELS = {"tetris": "eval score: greedy lines per game", "arm_episodic":
                "eval score: greedy success ratio", "arm_continuing": "eval score: greedy paths"}
 
 
+# where a seed's label may go beside its dot, in points, tried in this order
+LABEL_OFFSETS = [(4, 3, "left", "bottom"), (4, -3, "left", "top"), (-4, 3, "right", "bottom"),
+                 (-4, -3, "right", "top")]
+
+
+def place_labels(ax, points, texts, fontsize, obstacles=(), radius=4.0):
+    """Label each of `points` (data coordinates) with its text where the label fits: the points
+    farthest from their median first, each at the first of LABEL_OFFSETS where its box overlaps
+    no label placed before, no other point, no obstacle ((x0, y0, x1, y1) in data coordinates:
+    an error bar) and stays inside the axes, points and obstacles padded by `radius` pixels, and
+    its centre is nearer its point than any other (a reader pairs a label with the nearest dot);
+    a label that fits nowhere is left out. Call once the layout is final. Returns the texts
+    drawn."""
+    renderer = ax.figure.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    pixels = ax.transData.transform(np.asarray(points, float))
+    corners = ax.transData.transform(np.reshape(np.asarray(obstacles, float), (-1, 2)))
+    dots = [matplotlib.transforms.Bbox.from_bounds(x - radius, y - radius, 2 * radius,
+                                                   2 * radius) for x, y in pixels]
+    dots += [matplotlib.transforms.Bbox([[min(a[0], b[0]) - radius, min(a[1], b[1]) - radius],
+                                         [max(a[0], b[0]) + radius, max(a[1], b[1]) + radius]])
+             for a, b in zip(corners[::2], corners[1::2])]
+    spread = np.hypot(*(pixels - np.median(pixels, axis=0)).T)
+    placed = []
+    drawn = []
+    for i in np.argsort(-spread, kind="stable"):
+        others = [dot for j, dot in enumerate(dots) if j != i]
+        for dx, dy, ha, va in LABEL_OFFSETS:
+            note = ax.annotate(texts[i], points[i], xytext=(dx, dy), textcoords="offset points",
+                               ha=ha, va=va, fontsize=fontsize, color=color("adaptive"))
+            box = note.get_window_extent(renderer)
+            inside = (frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0
+                      and box.y1 <= frame.y1)
+            distances = np.hypot(*(pixels - [(box.x0 + box.x1) / 2, (box.y0 + box.y1) / 2]).T)
+            nearest = distances.argmin() == i
+            if inside and nearest and not any(box.overlaps(other) for other in placed + others):
+                placed.append(box)
+                drawn.append(texts[i])
+                break
+            note.remove()
+    return drawn
+
+
 def meeting_figure(results, out):
     """One panel per task: each finished adaptive seed's eval score against its final γ1 (where γ1
-    met γ2), the least-squares line through them, and each fixed γ's mean eval score and t CI over
-    seeds drawn at its γ. results: {task: ({setting: {seed: score}}, {setting: {seed: γ1}})}.
-    None if no task has 2 adaptive seeds."""
+    met γ2), labelled where the label fits (place_labels), the least-squares line through them,
+    and each fixed γ's mean eval score and t CI over seeds (clipped to what the measure can take)
+    drawn at its γ. Sized to read at page width. results: {task: ({setting: {seed: score}},
+    {setting: {seed: γ1}})}. None if no task has 2 adaptive seeds."""
     path = out / "fig_meeting_score.png"
     tasks = [task for task, found in results.items()
              if found and len(found[0].get("adaptive", {})) >= 2]
     if not tasks:
         path.unlink(missing_ok=True)
         return None
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.6 * len(tasks), 5.0), squeeze=False)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(max(5.5, 3.5 * len(tasks)), 4.6),
+                             squeeze=False, layout="constrained", dpi=120)
+    labels = []
     for ax, task in zip(axes[0], tasks):
         scores, finals = results[task]
         seeds = sorted(scores["adaptive"])
         met = np.array([finals["adaptive"][seed] for seed in seeds])
         score = np.array([scores["adaptive"][seed] for seed in seeds])
+        fixed = []
         for setting in sorted((k for k in scores if k.startswith("fixed")), key=setting_order):
             values = list(scores[setting].values())
-            gamma = float(setting[5:])
-            low, high = t_interval(values) if len(values) > 1 else (np.mean(values),) * 2
-            ax.errorbar(gamma, np.mean(values), yerr=[[np.mean(values) - low],
-                                                      [high - np.mean(values)]],
-                        color=color(setting), marker="s", ms=5, capsize=3, lw=1.2,
-                        label=f"{label(setting)}: mean, t CI")
-        ax.scatter(met, score, color=color("adaptive"), zorder=5, s=22,
-                   label="adaptive, each seed")
-        for seed, x, y in zip(seeds, met, score):
-            ax.annotate(f"s{seed}", (x, y), textcoords="offset points", xytext=(3, 3),
-                        fontsize=6, color=color("adaptive"))
+            low, high = score_interval(task, values)
+            mean = np.mean(values)
+            fixed.append((float(setting[5:]), low, float(setting[5:]), high))
+            # hollow and on top: a seed's dot under it shows through
+            ax.errorbar(float(setting[5:]), mean, yerr=[[mean - low], [high - mean]],
+                        color=color(setting), marker="s", ms=7, mfc="none", mew=1.6,
+                        capsize=3, lw=1.4, zorder=6)
+        ax.scatter(met, score, color=color("adaptive"), zorder=5, s=30)
+        labels.append((ax, np.column_stack([met, score]), [f"s{seed}" for seed in seeds],
+                       fixed))
         slope, intercept, t_ci, _, r = slope_interval(met, score)
+        fit = ""
         if not np.isnan(slope):  # the seeds met at more than one γ1
             xs = np.linspace(met.min(), met.max(), 2)
-            slope_text = f"slope {slope / 100:+.3g} per +0.01 of γ1"
+            ax.plot(xs, slope * xs + intercept, color=color("adaptive"), lw=1.2, ls="--")
+            fit = f"\nslope {slope / 100:+.3g} per +0.01 of γ1"
             if t_ci is not None:
-                slope_text += f" [{t_ci[0] / 100:+.3g}, {t_ci[1] / 100:+.3g}], r = {r:.2f}"
-            ax.plot(xs, slope * xs + intercept, color=color("adaptive"), lw=1, ls="--",
-                    label=slope_text)
-        ax.axvline(PAPER_MEETING[task], color="black", ls=":", lw=1,
-                   label="the paper's meeting γ1")
-        ax.set(title=f"{TASKS[task][3]}, adaptive {len(seeds)} seeds", xlabel="final γ1 "
-               "(adaptive: where it met γ2); γ (fixed)", ylabel=EVAL_LABELS[task])
-        ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
-    # two lines, so the title fits over a single panel too
-    fig.suptitle("Does where γ1 meets decide how adaptive does?\nEval score against the meeting γ1",
-                 fontsize=10)
-    fig.tight_layout()
+                fit += f"\n95% t CI [{t_ci[0] / 100:+.3g}, {t_ci[1] / 100:+.3g}], r = {r:.2f}"
+        ax.axvline(PAPER_MEETING[task], color="black", ls=":", lw=1.2)
+        name = TASKS[task][3].split(" (")[1].rstrip(")")
+        ax.set_title(f"{name}: {len(seeds)} adaptive seeds{fit}", fontsize=10)
+        ax.set_xlabel("final γ1 (adaptive); γ (fixed)", fontsize=10.5)
+        ax.set_ylabel(EVAL_LABELS[task], fontsize=10.5)
+        ax.tick_params(labelsize=9.5)
+    handles = [
+        matplotlib.lines.Line2D([], [], color=color("adaptive"), marker="o", ls="none", ms=6,
+                                label="adaptive: each seed at its final γ1 (where γ1 met γ2), "
+                                "labelled where it fits"),
+        matplotlib.lines.Line2D([], [], color="0.35", marker="s", ms=7, mfc="none", mew=1.6,
+                                lw=1.4,
+                                label="fixed γ at its γ: mean, 95% t CI over seeds (clipped at "
+                                "0, a ratio at 1)"),
+        matplotlib.lines.Line2D([], [], color=color("adaptive"), ls="--", lw=1.2,
+                                label="least-squares line over adaptive's seeds (slope above "
+                                "each panel)"),
+        matplotlib.lines.Line2D([], [], color="black", ls=":", lw=1.2,
+                                label="the paper's meeting γ1")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=2 if len(tasks) > 1 else 1,
+               fontsize=9.5, frameon=False)
+    fig.suptitle("Does where γ1 meets decide how adaptive does? Eval score against the meeting "
+                 "γ1 (every seed's values: tables.md)", fontsize=11)
+    # the labels' room depends on where the panels end up: fix the layout, then place them
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
+    for ax, points, texts, fixed in labels:
+        place_labels(ax, points, texts, fontsize=8.5, obstacles=fixed, radius=5.0)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

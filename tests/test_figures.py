@@ -801,42 +801,129 @@ def test_a_gamma_has_one_colour_whatever_settings_a_figure_has(tmp_path, monkeyp
 
 
 def test_the_eval_panel_spans_what_the_eval_scores_rest_on():
-    """Figure 12's panel spanned 0-1 for scores between 0.8 and 0.95: the axis now spans the last
-    20%'s means, bands and the reference lines near them, says where it starts if not at 0, and
-    leaves out (but names) a line far above."""
+    """Figure 12's panel spanned 0-1 for scores between 0.8 and 0.95: the axis spans what it is
+    given and the reference lines near it, and leaves out (but names) a line far above."""
     import plots
     bottom, top, within = plots.zoomed_range([0.83, 0.9, 0.95], {"floor": 0.928, "ceiling": 1.0})
     assert 0.7 < bottom < 0.83 and 1.0 < top < 1.05 and set(within) == {"floor", "ceiling"}
     bottom, top, within = plots.zoomed_range([0.0, 12.0, 28.0], {"floor": 17.5, "ceiling": 187})
     assert bottom <= 0 and top < 40 and set(within) == {"floor"}
-    steps = np.arange(1.0, 6.0)
-    same = (steps, None, np.zeros(5), None, None)
-    apart = (steps, None, np.linspace(0, 20, 5), None, None)
-    found = plots.overlaps({"increasing": same, "fixed0.99": same, "fixed0.75": apart}, 30.0)
-    assert found == {"increasing": ["fixed0.99"], "fixed0.99": ["increasing"], "fixed0.75": []}
 
 
-def test_the_eval_figure_draws_bands_bars_and_the_overlap_note(tmp_path, monkeypatch):
-    """Figure 14: each setting's mean with its t band, its eval score with the table's t CI in a
-    panel beside, seeds faint, and two settings on the same line named in the legend."""
+def outlier_evals():
+    """Issue 39: Figure 8 cut its y axis at ~131 and hid adaptive's two best seeds (133.9,
+    160.7). Four adaptive seeds near 80, one far above, and a fixed γ below."""
+    steps = np.arange(1, 11) * 100.0
+    evals = {"adaptive": {s: (steps, np.linspace(0, 80, 10) + s) for s in (1, 2, 3, 4)},
+             "fixed0.7": {s: (steps, np.linspace(0, 60, 10) + s) for s in (1, 2, 3)}}
+    evals["adaptive"][5] = (steps, np.linspace(0, 160, 10))
+    return evals
+
+
+def test_the_eval_range_holds_every_seeds_eval_score(tmp_path, monkeypatch):
+    """No y-axis cut may hide a seed's eval score, nor an evaluation it is the mean of: the
+    range function, and the drawn figure's panels, hold every one."""
+    import plots
+    evals = outlier_evals()
+    inside, before = plots.eval_values(evals)
+    assert len(inside) == 8 * 2 and len(before) == 8 * 8  # steps 900 and 1000 of each seed
+    bottom, top, _ = plots.zoomed_range(inside, {})
+    scores = [v for values in stats.eval_scores(evals).values() for v in values]
+    assert bottom <= min(scores) and max(scores) <= top
+    assert bottom <= min(inside) and max(inside) == 160 <= top
+    kept = kept_figures(monkeypatch)
+    counts = {setting: f"{len(by_seed)} seeds" for setting, by_seed in evals.items()}
+    plots.eval_figure("tetris", evals, tmp_path, counts=counts)
+    fig = kept[0]
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 3  # a panel per setting and the eval scores'
+    for ax in shown:
+        low, high = ax.get_ylim()
+        assert low <= min(inside) and max(inside) <= high, ax.get_title()
+    side = shown[-1]
+    dots = np.concatenate([c.get_offsets()[:, 1] for c in side.collections
+                           if len(c.get_offsets()) > 1])
+    assert sorted(dots) == sorted(scores)  # each seed's eval score drawn as a dot
+    below = sum(value < side.get_ylim()[0] for value in before)
+    assert f"in the window (of the earlier ones, {below} run below it)" in fig._suptitle.get_text()
+
+
+def test_the_eval_caption_counts_earlier_evaluations_off_the_axis(tmp_path, monkeypatch):
+    """Where the axis zooms to the window (scores near 0.9), earlier evaluations below it are
+    counted in the caption, not hidden silently."""
     import plots
     kept = kept_figures(monkeypatch)
     steps = np.arange(1, 11) * 100.0
-    evals = {"increasing": {s: (steps, np.zeros(10)) for s in (1, 2, 3)},
+    rising = np.array([0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.9, 0.9, 0.92, 0.94])
+    evals = {"fixed0.98": {s: (steps, rising - 0.01 * s) for s in (1, 2, 3)}}
+    plots.eval_figure("arm_episodic", evals, tmp_path, counts={"fixed0.98": "3 seeds"})
+    caption = kept[0]._suptitle.get_text()
+    assert kept[0].axes[0].get_ylim()[0] > 0.5
+    assert "(of the earlier ones, 15 run below it)" in caption
+    assert "clipped to [0, 1] (a success ratio)" in caption
+
+
+def band_and_bar_lows(fig):
+    """The lowest point of every band (fill_between) and every error bar drawn in `fig`."""
+    lows = []
+    for ax in fig.axes:
+        for collection in ax.collections:
+            if hasattr(collection, "get_segments") and len(collection.get_segments()):
+                lows += [seg[:, 1].min() for seg in collection.get_segments()]
+            elif hasattr(collection, "get_paths") and not hasattr(collection, "get_offsets"):
+                lows += [path.vertices[:, 1].min() for path in collection.get_paths()]
+    return lows
+
+
+def test_a_counts_band_and_bar_never_go_below_0(tmp_path, monkeypatch):
+    """Figure 14's t bands reached below 0 paths: seeds at 0 and one far above give a t
+    interval below 0; bands and bars are clipped at 0, and a success ratio's to [0, 1]."""
+    import plots
+    steps = np.arange(1, 11) * 100.0
+    spread = {1: 0.0, 2: 0.0, 3: 0.0, 4: 3.0}
+    evals = {"fixed0.99": {s: (steps, np.full(10, v)) for s, v in spread.items()}}
+    low, _ = stats.t_interval(list(spread.values()))
+    assert low < 0  # what the figure used to draw
+    assert plots.score_interval("arm_continuing", list(spread.values()))[0] == 0
+    kept = kept_figures(monkeypatch)
+    plots.eval_figure("arm_continuing", evals, tmp_path, counts={"fixed0.99": "4 seeds"})
+    lows = band_and_bar_lows(kept[0])
+    assert lows and min(lows) == 0
+    assert "clipped at 0 (paths cannot be negative)" in kept[0]._suptitle.get_text()
+    ratios = {1: 1.0, 2: 1.0, 3: 1.0, 4: 0.4}
+    assert plots.score_interval("arm_episodic", list(ratios.values()))[1] == 1
+    band = plots.clip_to_measure("arm_episodic", stats.t_interval(list(ratios.values())))
+    assert band[0] >= 0 and band[1] == 1
+
+
+def test_the_eval_figure_draws_a_panel_per_setting_bands_dots_and_bars(tmp_path, monkeypatch):
+    """Figure 14's six overlapping bands: now a panel per setting on shared axes, adaptive's
+    mean faint in the others, each setting's eval score with the table's t CI and its seeds'
+    scores in the last panel, and a reference line far above named in the legend."""
+    import plots
+    kept = kept_figures(monkeypatch)
+    steps = np.arange(1, 11) * 100.0
+    evals = {"adaptive": {s: (steps, np.linspace(0, 10, 10) + s) for s in (1, 2, 3)},
              "fixed0.99": {s: (steps, np.zeros(10)) for s in (1, 2, 3)},
              "fixed0.75": {s: (steps, np.linspace(0, 20, 10) + s) for s in (1, 2, 3)}}
     counts = {setting: "3 seeds" for setting in evals}
     plots.eval_figure("arm_continuing", evals, tmp_path, counts=counts,
                       references={"grid planner (ceiling, no learning)": {1: 187.0, 2: 187.0}})
     fig = kept[0]
-    names = list(legend_colours(fig))
-    assert "increasing (3 seeds; overlaps γ = 0.99)" in names
+    names = [text.get_text() for legend in fig.legends for text in legend.get_texts()]
     assert "grid planner (ceiling, no learning): 187, above the axis" in names
-    main, side = fig.axes
-    assert main.get_xlabel() == "env steps" and main.get_ylim()[1] < 40
+    assert "adaptive: its mean, faint in the other panels" in names
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    titles = [ax.get_title() for ax in panels]
+    assert titles[:3] == ["adaptive (3 seeds)", "γ = 0.99 (3 seeds)", "γ = 0.75 (3 seeds)"]
+    assert len({ax.get_ylim() for ax in panels}) == 1  # the same axes in every panel
+    assert panels[0].get_xlabel() == "env steps" and panels[0].get_ylim()[1] < 40
+    # adaptive's own panel has its seeds and mean; the others add adaptive's mean, faint
+    assert len(panels[1].lines) == len(panels[0].lines) + 1
     low, high = stats.t_interval(np.array([np.mean(np.linspace(0, 20, 10)[8:]) + s
                                            for s in (1, 2, 3)]))
-    bars = [c for c in side.collections if len(c.get_segments())]
+    side = panels[-1]
+    bars = [c for c in side.collections if hasattr(c, "get_segments") and len(c.get_segments())]
     tops = sorted(max(seg[:, 1].max() for seg in bar.get_segments()) for bar in bars)
     assert abs(tops[-1] - high) < 1e-9
 
@@ -1078,3 +1165,45 @@ def test_the_slope_of_score_on_meeting_point_is_found_with_its_interval(tmp_path
     assert "| 8 | 0.9600 | 96.25 |" in tetris  # a row per seed, in order of the meeting point
     assert plots.meeting_figure(results, tmp_path).stat().st_size > 1000
     assert tables.meeting_table({"tetris": ({"adaptive": {1: 3.0}}, {"adaptive": {1: 0.8}})}) == ""
+
+
+def test_the_meeting_figure_reads_at_page_width_and_its_seed_labels_do_not_overlap(
+        tmp_path, monkeypatch):
+    """Issue 39: its legends were 6 pt on a 14-inch figure and 15 Tetris seeds near γ1 0.9 and
+    65 lines had labels on top of each other. Printed 9 inches wide (about a README page),
+    every text is at least 7 pt; no two seed labels overlap, and the outlier is labelled."""
+    import matplotlib.text
+    import plots
+    rng = np.random.default_rng(0)
+    met = {seed: 0.9 + 0.01 * rng.standard_normal() for seed in range(1, 15)}
+    score = {seed: 65 + 3 * rng.standard_normal() for seed in met}
+    met[15] = 0.86
+    score[15] = 160.0  # the outlier
+    fixed = {"fixed0.7": {seed: 100.0 + seed for seed in range(1, 6)},
+             "fixed0.99": {seed: 40.0 + seed for seed in range(1, 6)}}
+    results = {"tetris": ({"adaptive": score, **fixed}, {"adaptive": met}),
+               "arm_continuing": ({"adaptive": {1: 0.5, 2: 0.0, 3: 1.2},
+                                   "fixed0.99": {1: 0.0, 2: 0.0, 3: 0.5}},
+                                  {"adaptive": {1: 0.8, 2: 0.82, 3: 0.9}}),
+               "arm_episodic": None}
+    kept = kept_figures(monkeypatch)
+    plots.meeting_figure(results, tmp_path)
+    fig = kept[0]
+    fig.canvas.draw()
+    shrink = 9.0 / fig.get_size_inches()[0]
+    texts = [text for text in fig.findobj(matplotlib.text.Text)
+             if text.get_visible() and text.get_text()]
+    assert min(text.get_fontsize() for text in texts) * shrink >= 7
+    tetris = fig.axes[0]
+    renderer = fig.canvas.get_renderer()
+    labels = [text for text in tetris.texts if text.get_text().startswith("s")]
+    boxes = [text.get_window_extent(renderer) for text in labels]
+    assert 2 <= len(labels) < 15  # the crowd is not labelled on top of itself
+    assert "s15" in [text.get_text() for text in labels]
+    for (i, a), (j, b) in itertools.combinations(enumerate(boxes), 2):
+        assert not a.overlaps(b), (labels[i].get_text(), labels[j].get_text())
+    # the continuing panel's γ = 0.99 t CI reaches below 0 paths: clipped at 0
+    continuing = fig.axes[1]
+    lows = [seg[:, 1].min() for c in continuing.collections if hasattr(c, "get_segments")
+            for seg in c.get_segments()]
+    assert lows and min(lows) == 0
