@@ -256,7 +256,10 @@ def non_training_share(run):
     evals, processes = read_csv(run / "evals.csv"), timed_processes(run)
     if not evals or processes is None:
         return None
-    return 1 - evals["train_cpu_s"][-1] / processes["cpu_s"].sum()
+    share = 1 - evals["train_cpu_s"][-1] / processes["cpu_s"].sum()
+    if share < 0:
+        return None  # less process CPU than training: a process ran outside grid.py, untimed
+    return share
 
 
 def final_gamma1(runs):

@@ -596,6 +596,8 @@ def test_non_training_share_from_the_grids_process_times(tmp_path):
     assert logs.non_training_share(tmp_path) is None  # the first process was not timed
     (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,-0.0,2240.9,0\n")
     assert logs.non_training_share(tmp_path) is None  # a long process logged at no CPU: not timed
+    (tmp_path / "process_cpu.csv").write_text("returncode,cpu_s,wall_s,start_step\n0,60.0,61,0\n")
+    assert logs.non_training_share(tmp_path) is None  # 90 s of training in 60 s: one ran elsewhere
 
 
 # ---- the README's copies of the script's tables ---------------------------------------------------
