@@ -9,8 +9,9 @@ names do not matter) and writes:
 
 - fig02_toy_continuing.png, fig03_toy_uncertain.png: the paper's toy examples, exact formulas;
 - fig08_tetris_lines.png, fig12_arm_success.png, fig14_continuing_paths.png: each task's measure
-  against its steps (placements, env steps), mean over seeds with a 95% bootstrap band (resampling
-  seeds);
+  against its steps (placements, env steps), a panel per setting: each seed faint, the mean over
+  seeds with a 95% bootstrap band (resampling seeds, clipped at the measure's bounds), and a
+  panel of each seed's training-table score beside each setting's mean and bootstrap CI;
 - fig08/12/14_*_eval.png: the greedy evaluations, a panel per setting: mean over seeds, its 95%
   t band over the eval score's window clipped at the measure's bounds, and a panel of each
   seed's eval score beside each setting's mean and t CI (as the eval tables);

@@ -4,6 +4,8 @@ coin-flip null, the order of Eq. 12's moves, and each adaptive seed's eval score
 γ1 met. Each figure function returns the path it wrote.
 """
 
+import textwrap
+
 import matplotlib
 import matplotlib.colors
 import matplotlib.lines
@@ -16,8 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from logs import REFERENCES  # noqa: E402  (this folder, as the imports below)
-from stats import EVAL_LAST, NULL_DRAWS, TOOK_OFF, binned_by_step, bootstrap_ci  # noqa: E402
-from stats import eval_scores, slope_interval, t_interval, trailing_mean  # noqa: E402
+from stats import EVAL_LAST, LAST_FRACTION, NULL_DRAWS, TOOK_OFF, binned_by_step  # noqa: E402
+from stats import bootstrap_ci, eval_scores, slope_interval, t_interval  # noqa: E402
+from stats import trailing_mean, training_score  # noqa: E402
 from tasks import PAPER_MEETING, STEP_UNITS, TASKS, label, setting_order  # noqa: E402
 
 
@@ -115,47 +118,120 @@ def measure(task, episodes):
 STEP_BINS = 40
 
 
+def binned_curves(task, by_seed):
+    """(bin centres, each seed's measure (S, STEP_BINS)) of one setting: each seed's episodes
+    averaged in STEP_BINS equal bins of steps up to the setting's longest run (NaN before a
+    seed's first episode), so that no seed is cut short."""
+    last = max(float(up["global_step"][-1]) for _, up in by_seed.values())
+    edges = np.linspace(0, last, STEP_BINS + 1)
+    edges[-1] = np.nextafter(last, np.inf)  # the last episode falls in the last bin
+    stack = np.stack([binned_by_step(ep["global_step"], measure(task, ep), edges, ep["weight"])
+                      for ep, _ in by_seed.values()])
+    return (edges[:-1] + edges[1:]) / 2, stack
+
+
+def episode_curves(task, by_seed):
+    """[(episodes, measure)] of each seed against its own episode count, the paper's axis: a
+    trailing mean over 2% of its episodes (the episodic arm's ratio is one already)."""
+    curves = []
+    for ep, _ in by_seed.values():
+        y = measure(task, ep)
+        window = max(1, len(y) // 50) if task != "arm_episodic" else 1
+        curves.append((np.cumsum(ep["weight"]), trailing_mean(y, window)))
+    return curves
+
+
+def training_interval(task, values):
+    """(low, high) of a setting's training score: the training table's 95% bootstrap CI over
+    seeds, clipped to what the measure can take; the one seed's score with one seed."""
+    if len(values) < 2:
+        return float(values[0]), float(values[0])
+    low, high = clip_to_measure(task, bootstrap_ci(values))
+    return float(low), float(high)
+
+
 def curve_figure(task, runs, out, counts, episode_axis=False):
-    """The task's measure against env steps (default): every seed binned on one step grid up to the
-    setting's longest run, mean over seeds with a 95% bootstrap band, no seed cut short. With
-    episode_axis, the paper's axis: each seed's curve against its own episode count, thin. counts:
-    the legend's seed count per setting, as drawn_runs gives it."""
-    fig, ax = plt.subplots(figsize=(8.5, 4))
-    for setting in sorted(runs, key=setting_order):
-        line = line_style(setting)
-        name = f"{label(setting)} ({counts[setting]})"
+    """The task's measure in training against env steps (default), a panel per setting on shared
+    axes (setting_panels): each seed faint, binned on one step grid up to the setting's longest
+    run (no seed cut short), the mean over seeds bold with its 95% bootstrap band over seeds,
+    clipped to what the measure can take, the first adaptive setting's mean faint in the
+    others' panels. With episode_axis, the paper's axis: each seed against its own episode
+    count (episode_curves), no mean. The last panel: each seed's score in the training table,
+    and each setting's mean and bootstrap CI as the table gives them. The y axis holds every
+    seed's curve and every band and bar. counts: each setting's seed count, as drawn_runs gives
+    it."""
+    settings = sorted(runs, key=setting_order)
+    fig_name, ylabel, _, table = TASKS[task]
+    curves = {}
+    shown = []
+    for setting in settings:
         if episode_axis:
-            for i, (ep, _) in enumerate(runs[setting].values()):
-                y = measure(task, ep)
-                window = max(1, len(y) // 50) if task != "arm_episodic" else 1
-                ax.plot(np.cumsum(ep["weight"]), trailing_mean(y, window),
-                        **dict(line, lw=0.8), label=name if i == 0 else None)
+            curves[setting] = episode_curves(task, runs[setting])
+            shown += [float(v) for _, y in curves[setting] for v in y]
             continue
-        last = max(float(up["global_step"][-1]) for _, up in runs[setting].values())
-        edges = np.linspace(0, last, STEP_BINS + 1)
-        edges[-1] = np.nextafter(last, np.inf)  # the last episode falls in the last bin
-        stack = np.stack([binned_by_step(ep["global_step"], measure(task, ep), edges, ep["weight"])
-                          for ep, _ in runs[setting].values()])
-        x = (edges[:-1] + edges[1:]) / 2
+        x, stack = binned_curves(task, runs[setting])
         keep = ~np.isnan(stack).any(axis=0)
-        ax.plot(x[keep], stack[:, keep].mean(axis=0), **line, label=name)
+        mean = stack[:, keep].mean(axis=0)
+        band = None
         if len(stack) > 1 and keep.any():
-            low, high = bootstrap_ci(stack[:, keep])
-            ax.fill_between(x[keep], low, high, color=line["color"], alpha=0.2, lw=0, zorder=1)
-    fig_name, ylabel, _, _ = TASKS[task]
+            band = clip_to_measure(task, np.array(bootstrap_ci(stack[:, keep])))
+            shown += [float(v) for v in band.ravel()]
+        curves[setting] = (x, stack, x[keep], mean, band)
+        shown += [float(v) for v in stack[~np.isnan(stack)]]
+    scores = {setting: [training_score(task, ep) for ep, _ in runs[setting].values()]
+              for setting in settings}
+    bars = {setting: training_interval(task, scores[setting]) for setting in settings}
+    shown += [v for values in scores.values() for v in values]
+    shown += [v for bar in bars.values() for v in bar]
+    bottom, top, _ = zoomed_range(shown, {})
     if episode_axis:
-        smoothing = ("each seed; trailing mean over 2% of its episodes (of its 10-update blocks if "
-                     "compact)" if task != "arm_episodic" else "each seed")
-        ax.set(xlabel="training episodes", ylabel=ylabel,
-               title=figure_title(fig_name, task, smoothing))
+        end = max(float(x[-1]) for found in curves.values() for x, _ in found)
     else:
-        smoothing = (f"mean over seeds, 95% bootstrap band; each seed in {STEP_BINS} bins of "
-                     f"{STEP_UNITS[task]}")
-        step_axis(ax, task)
-        ax.set(ylabel=ylabel, title=figure_title(fig_name, task, smoothing))
-    ax.title.set_fontsize(9)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    fig.tight_layout()
+        end = max(float(found[0][-1]) for found in curves.values())
+    fig, panels, side = setting_panels(settings)
+    adaptive = next((s for s in settings if s.startswith("adaptive")), None)
+    for ax, setting in zip(panels, settings):
+        line = line_style(setting)
+        if episode_axis:
+            for x, y in curves[setting]:
+                ax.plot(x, y, color=line["color"], lw=0.8, zorder=3)
+        else:
+            x, stack, kept, mean, band = curves[setting]
+            for values in stack:
+                ax.plot(x, values, color=line["color"], lw=0.6, alpha=0.35, zorder=1)
+            if band is not None:
+                ax.fill_between(kept, band[0], band[1], color=line["color"], alpha=0.25, lw=0,
+                                zorder=2)
+            if adaptive and setting != adaptive:
+                ax.plot(curves[adaptive][2], curves[adaptive][3], color=color(adaptive),
+                        lw=1.3, alpha=0.4, zorder=2.2)
+            ax.plot(kept, mean, **dict(line, lw=min(line["lw"], 2.2)))
+        setting_axes(ax, task, setting, counts, end, (bottom, top), episode_axis)
+    what = ("final success ratio (last 100 episodes)" if task == "arm_episodic"
+            else f"average over its last {LAST_FRACTION:.0%} of episodes")
+    score_panel(side, settings, scores, bars, f"{table.split(' (')[0]}: each seed (○),\n"
+                "mean and 95% bootstrap CI")
+    side.set_ylim(bottom, top)
+    if adaptive and len(settings) > 1 and not episode_axis:
+        handle = matplotlib.lines.Line2D([], [], color=color(adaptive), lw=1.3, alpha=0.4,
+                                         label=f"{label(adaptive)}: its mean, faint in the "
+                                         "other panels")
+        fig.legend(handles=[handle], loc="outside lower center", fontsize=9, frameon=False)
+    fig.supylabel(ylabel, fontsize=9.5)
+    if episode_axis:
+        drawn = ("each seed against its own episodes, a trailing mean over 2% of them (of its "
+                 "10-update blocks if compact)" if task != "arm_episodic" else
+                 "each seed against its own episodes")
+    else:
+        drawn = (f"each seed faint (its episodes in {STEP_BINS} bins of {STEP_UNITS[task]}), "
+                 "the mean over seeds bold; band: the 95% bootstrap interval over seeds, "
+                 f"{CLIP_NOTES[task]}")
+    caption = (f"{figure_title(fig_name, task, 'training')}, a panel per setting on the same "
+               f"axes: {drawn}. Last panel: each seed's {what}, the mean and its 95% bootstrap "
+               f"CI over seeds ({table.split(' (')[0]}). The y axis holds every seed's curve.")
+    # about 15 characters of 9 pt text per inch: the caption's lines fit the figure's width
+    width = int(14.5 * fig.get_size_inches()[0])
+    fig.suptitle(textwrap.fill(caption, width), x=0.01, ha="left", fontsize=9)
     path = out / (fig_name.replace(".png", "_episodes.png") if episode_axis else fig_name)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -239,8 +315,8 @@ def eval_values(evals):
 
 
 def eval_grid(settings):
-    """(rows, columns) of an eval figure: a panel per setting and one for the eval scores, in two
-    rows from four panels on."""
+    """(rows, columns) of a training or eval figure: a panel per setting and one for the scores,
+    in two rows from four panels on."""
     cells = len(settings) + 1
     rows = 1 if cells <= 3 else 2
     return rows, -(-cells // rows)
@@ -251,6 +327,51 @@ def seed_offsets(values):
     seeds with close scores stand side by side."""
     ranks = np.argsort(np.argsort(values, kind="stable"), kind="stable")
     return -0.22 + 0.09 * (ranks % 3 - 1)
+
+
+def setting_panels(settings):
+    """(figure, a panel per setting, the last panel) of the small multiples of the training and
+    eval figures: eval_grid's layout, the cells between the settings' and the last hidden."""
+    rows, cols = eval_grid(settings)
+    fig, axes = plt.subplots(rows, cols, figsize=(max(7.0, 2.45 * cols), 2.35 * rows + 1.9),
+                             squeeze=False, layout="constrained")
+    panels = list(axes.flat)
+    for ax in panels[len(settings):-1]:
+        ax.set_visible(False)
+    # bottom right: its tick labels on the right take no room between panels
+    return fig, panels[:len(settings)], panels[-1]
+
+
+def setting_axes(ax, task, setting, counts, end, limits, episode_axis=False):
+    """A setting's panel: its name and seed count as title in its colour, the step axis (or
+    training episodes) to `end`, the shared y `limits`, y tick labels in the first column only."""
+    ax.set_title(f"{label(setting)} ({counts[setting]})", color=color(setting), fontsize=9.5)
+    step_axis(ax, task)
+    ax.set_xlabel("training episodes" if episode_axis else STEP_UNITS[task], fontsize=8.5)
+    ax.set_xlim(0, end * 1.02)
+    ax.set_ylim(*limits)  # the same axes in every panel
+    ax.tick_params(labelsize=8.5, labelleft=ax.get_subplotspec().is_first_col())
+
+
+def score_panel(side, settings, scores, bars, title):
+    """The last panel: each seed's score as a hollow dot (seed_offsets), beside each setting's
+    mean and its interval `bars` ({setting: (low, high)}), a column per setting."""
+    for place, setting in enumerate(settings):
+        line = style(setting)
+        values = np.array(scores[setting])
+        side.scatter(place + seed_offsets(values), values, s=14, facecolors="none",
+                     edgecolors=line["color"], lw=0.9, zorder=4)
+        score = values.mean()
+        low_bar, high_bar = bars[setting]
+        side.errorbar(place + 0.18, score, yerr=[[score - low_bar], [high_bar - score]],
+                      color=line["color"], marker=line["marker"], ms=5, capsize=3, lw=1.4,
+                      zorder=line["zorder"])
+    side.set_xticks(range(len(settings)), [label(setting) for setting in settings],
+                    rotation=90, fontsize=8.5)
+    side.set_xlim(-0.6, len(settings) - 0.4)
+    side.set_title(title, fontsize=9.5)
+    side.yaxis.tick_right()  # on the left it would push the panels of its column apart
+    side.tick_params(axis="y", labelsize=8.5)
 
 
 def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=None):
@@ -290,13 +411,7 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
     below = sum(value < bottom for value in before)
     above = sum(value > top for value in before)
     controllers = {REFERENCES[key]: key for key in REFERENCES}
-    rows, cols = eval_grid(settings)
-    fig, axes = plt.subplots(rows, cols, figsize=(max(7.0, 2.45 * cols), 2.35 * rows + 1.9),
-                             squeeze=False, layout="constrained")
-    panels = list(axes.flat)
-    side = panels[-1]  # bottom right: its tick labels on the right take no room between panels
-    for ax in panels[len(settings):-1]:
-        ax.set_visible(False)
+    fig, panels, side = setting_panels(settings)
     adaptive = next((s for s in settings if s.startswith("adaptive")), None)
 
     def level_lines(ax):
@@ -322,29 +437,9 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
                     alpha=0.4, zorder=2.2)
         level_lines(ax)
         ax.plot(steps, mean, **dict(line, lw=min(line["lw"], 2.2)), ms=3)
-        ax.set_title(f"{label(setting)} ({counts[setting]})", color=line["color"], fontsize=9.5)
-        step_axis(ax, task)
-        ax.set_xlabel(STEP_UNITS[task], fontsize=8.5)
-        ax.set_xlim(0, end * 1.02)
-        ax.set_ylim(bottom, top)  # the same axes in every panel
-        ax.tick_params(labelsize=8.5, labelleft=ax.get_subplotspec().is_first_col())
-    for place, setting in enumerate(settings):
-        line = style(setting)
-        values = np.array(scores[setting])
-        side.scatter(place + seed_offsets(values), values, s=14, facecolors="none",
-                     edgecolors=line["color"], lw=0.9, zorder=4)
-        score = values.mean()
-        low_bar, high_bar = bars[setting]
-        side.errorbar(place + 0.18, score, yerr=[[score - low_bar], [high_bar - score]],
-                      color=line["color"], marker=line["marker"], ms=5, capsize=3, lw=1.4,
-                      zorder=line["zorder"])
+        setting_axes(ax, task, setting, counts, end, (bottom, top))
+    score_panel(side, settings, scores, bars, "eval score: each seed (○),\nmean and 95% t CI")
     level_lines(side)
-    side.set_xticks(range(len(settings)), [label(setting) for setting in settings],
-                    rotation=90, fontsize=8.5)
-    side.set_xlim(-0.6, len(settings) - 0.4)
-    side.set_title("eval score: each seed (○),\nmean and 95% t CI", fontsize=9.5)
-    side.yaxis.tick_right()  # on the left it would push the panels of its column apart
-    side.tick_params(axis="y", labelsize=8.5)
     side.set_ylim(bottom, top)
     handles = [matplotlib.patches.Patch(color="0.92", label=f"the eval score's window: the "
                                         f"last {EVAL_LAST:.0%} of {STEP_UNITS[task]}")]
@@ -435,13 +530,32 @@ def gamma_figure(task, runs, out):
     return out / TASKS[task][2]
 
 
+# the coin-flip figure's seed dots: those closer than this in γ1 (about a dot's width on its
+# 0.5-1.0 axis) stack
+DOT_GAP = 0.014
+
+
+def stacked_levels(values, gap):
+    """The level of each value's dot in a dot plot: from the lowest value up, the first level
+    with no dot closer than `gap`."""
+    levels = [0] * len(values)
+    placed = {}
+    for i in np.argsort(values, kind="stable"):
+        level = 0
+        while any(abs(values[i] - other) < gap for other in placed.get(level, [])):
+            level += 1
+        placed.setdefault(level, []).append(values[i])
+        levels[i] = level
+    return levels
+
+
 def coin_flip_figure(groups, out):
     """Each task's meeting points (its grid, else its earlier runs) against the coin-flip null's,
     pooled over its seeds, with the paper's meeting γ1."""
     # one panel per task: its grid, else its earlier runs
     main = [next(g for g in groups if g[1] == task and "sweep" not in g[0])
             for task in PAPER_MEETING if any(g[1] == task for g in groups)]
-    fig, axes = plt.subplots(1, len(main), figsize=(3.2 * len(main), 3.2), squeeze=False,
+    fig, axes = plt.subplots(1, len(main), figsize=(3.2 * len(main), 3.7), squeeze=False,
                              sharey=False)
     for ax, (title, task, rows) in zip(axes[0], main):
         rows = [r for r in rows if r["null"] is not None]
@@ -450,9 +564,13 @@ def coin_flip_figure(groups, out):
         pooled = np.concatenate([r["null"] for r in rows])
         ax.hist(pooled, bins=np.linspace(0.5, 0.99, 50), density=True, color="0.75", zorder=0,
                 label="null")
-        for i, r in enumerate(rows):
-            ax.axvline(r["meeting"], color="tab:red", lw=1.2,
-                       label="meeting γ1, each seed" if i == 0 else None)
+        # a dot per seed, stacked down from the top where dots would touch: lines at close
+        # meeting points drew over each other and hid how many seeds met there
+        met = [r["meeting"] for r in rows]
+        levels = stacked_levels(met, DOT_GAP)
+        ax.scatter(met, 0.93 - 0.075 * np.array(levels), s=22, color="tab:red", zorder=3,
+                   transform=ax.get_xaxis_transform(),
+                   label="meeting γ1: a dot per seed (close ones stacked)")
         ax.axvline(PAPER_MEETING[task], color="black", ls="--", label="the paper's meeting γ1")
         ax.set(title=f"{title}, {len(rows)} seeds", xlabel="γ1 where γ1 meets γ2", yticks=[])
     handles, labels = [], []
@@ -461,17 +579,33 @@ def coin_flip_figure(groups, out):
             handles, labels = ax.get_legend_handles_labels()
     labels = [f"coin-flip null: Eq. 12 replayed {NULL_DRAWS:,} times per run with its own σ and "
               "c, fair-coin signs" if name == "null" else name for name in labels]
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=8.5, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     fig.savefig(out / "fig_null_meeting.png", dpi=120)
     plt.close(fig)
     return out / "fig_null_meeting.png"
 
 
+def spaced_ticks(ax, names, fontsize):
+    """Label the rows of a strip plot with `names`, every row where their labels fit, else every
+    second, third, ... row, the fewest skipped with no two labels overlapping. Call with the
+    figure's size and panels set. Returns the step."""
+    for step in range(1, len(names) + 1):
+        rows = list(range(0, len(names), step))
+        ax.set_yticks(rows, [names[row] for row in rows], fontsize=fontsize)
+        ax.figure.canvas.draw()
+        renderer = ax.figure.canvas.get_renderer()
+        boxes = [label.get_window_extent(renderer) for label in ax.get_yticklabels()]
+        if not any(a.overlaps(b) for a, b in zip(boxes, boxes[1:])):
+            return step
+    return len(names)
+
+
 def move_order_figure(groups, out):
     """One panel per group (each task's grid, else its earlier runs, and the earlier Tetris
     critics): a strip per seed of Eq. 12's moves in the order they came, gamma2 down blue, gamma1
-    up red. None (and no stale figure left) if no group has moves."""
+    up red, the seeds' rows numbered where the numbers fit (spaced_ticks). Sized to read at page
+    width. None (and no stale figure left) if no group has moves."""
     path = out / "fig_move_order.png"
     titles = {g[0] for g in groups}
     wanted = ["Tetris", "Tetris, earlier learner, Eq. 17 critics (td)",
@@ -484,9 +618,10 @@ def move_order_figure(groups, out):
         return None
     cols = min(3, len(panels))
     rows_n = -(-len(panels) // cols)
-    fig, axes = plt.subplots(rows_n, cols, figsize=(4.2 * cols, 2.4 * rows_n + 0.6),
-                             squeeze=False)
+    fig, axes = plt.subplots(rows_n, cols, figsize=(3.5 * cols, 2.5 * rows_n + 1.0),
+                             squeeze=False, layout="constrained")
     colours = matplotlib.colors.ListedColormap(["tab:blue", "tab:red"])
+    seeds = []
     for ax, (title, _, rows) in zip(axes.flat, panels):
         rows = sorted(rows, key=lambda r: r["seed"])
         strips = np.full((len(rows), max(len(r["moves"]) for r in rows)), np.nan)
@@ -494,20 +629,23 @@ def move_order_figure(groups, out):
             strips[i, :len(r["moves"])] = r["moves"]
         ax.imshow(strips, aspect="auto", cmap=colours, vmin=0, vmax=1,
                   interpolation="nearest")
-        ax.set(title=title, xlabel="moves of Eq. 12, in order", yticks=range(len(rows)),
-               yticklabels=[f"seed {r['seed']}" for r in rows])
-        ax.title.set_fontsize(9)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("moves of Eq. 12, in order", fontsize=9.5)
+        ax.set_ylabel("seed", fontsize=9.5)
+        ax.tick_params(labelsize=9)
+        seeds.append((ax, [str(r["seed"]) for r in rows]))
     for ax in list(axes.flat)[len(panels):]:
         ax.set_visible(False)
     handles = [matplotlib.patches.Patch(color="tab:blue",
                                         label="γ2 moved down: mean A(γ1) > mean A(γ2)"),
                matplotlib.patches.Patch(color="tab:red",
                                         label="γ1 moved up: mean A(γ1) < mean A(γ2)")]
-    fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, fontsize=9.5,
+               frameon=False)
     fig.suptitle("Eq. 12's moves in the order they came, one strip per seed (no smoothing)",
-                 fontsize=10)
-    height = 2.4 * rows_n + 0.6
-    fig.tight_layout(rect=(0, 0.35 / height, 1, 1 - 0.3 / height))
+                 fontsize=11)
+    for ax, names in seeds:
+        spaced_ticks(ax, names, fontsize=9)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path

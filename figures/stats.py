@@ -35,6 +35,20 @@ def weighted_tail_mean(values, weights, fraction):
     return float(np.average(values[tail], weights=weights[tail]))
 
 
+# the "average" rows of Tables 2 and 4 (and the training figures' last panel): each run's last
+# 10% of episodes
+LAST_FRACTION = 0.1
+
+
+def training_score(task, episodes):
+    """A run's score in its training table: the episodic arm's success ratio over its last 100
+    episodes, else its mean lines or paths over its last LAST_FRACTION of episodes."""
+    if task == "arm_episodic":
+        return float(episodes["goal_reached"][-100:].mean())
+    key = "lines" if task == "tetris" else "paths"
+    return weighted_tail_mean(episodes[key], episodes["weight"], LAST_FRACTION)
+
+
 def binned_by_step(steps, values, edges, weights=None):
     """Mean of the episodes that ended in each bin [edges[i], edges[i + 1]) of env steps (weighted:
     a compact run's blocks count their games); a bin with none carries the bin before it (NaN

@@ -14,13 +14,11 @@ import numpy as np
 
 from logs import (REFERENCES, adaptive_runs, made_by, read_csv,  # this folder, as below
                   timed_processes, was_resumed)
-from stats import (EVAL_LAST, NULL_DRAWS, STARTED, TOOK_OFF, best_mean, bootstrap_ci, compare,
-                   eval_score, eval_score_before, eval_scores, eval_scores_by_seed,
-                   interval_sign, last_rise, seeds_for_precision, slope_interval, t_interval,
-                   take_off_step, weighted_tail_mean)
+from stats import (EVAL_LAST, LAST_FRACTION, NULL_DRAWS, STARTED, TOOK_OFF, best_mean,
+                   bootstrap_ci, compare, eval_score, eval_score_before, eval_scores,
+                   eval_scores_by_seed, interval_sign, last_rise, seeds_for_precision,
+                   slope_interval, t_interval, take_off_step, training_score)
 from tasks import PAPER, TASKS, label, seed_count, setting_order
-
-LAST_FRACTION = 0.1  # "average" rows of Tables 2 and 4 cover each run's last 10% of episodes
 
 
 def summarize(values):
@@ -112,13 +110,13 @@ def training_table(task, runs, finals, counts, critics):
         g1 = [finals[setting][s] for s in seeds]
         paper = PAPER[task].get("adaptive" if setting.startswith("adaptive") else setting)
         if task == "arm_episodic":
-            success = [runs[setting][s][0]["goal_reached"][-100:].mean() for s in seeds]
+            success = [training_score(task, runs[setting][s][0]) for s in seeds]
             ours = f"{summarize(success)} | {per_seed(success)} | {per_seed(g1)}"
         else:
             key = "lines" if task == "tetris" else "paths"
             ep = [runs[setting][s][0] for s in seeds]
             maxima = [e.get(key + "_max", e[key]).max() for e in ep]
-            averages = [weighted_tail_mean(e[key], e["weight"], LAST_FRACTION) for e in ep]
+            averages = [training_score(task, e) for e in ep]
             ours = (f"{summarize(maxima)} | {summarize(averages)} | "
                     f"{' ; '.join(f'{a:.4g} / {b:.4g}' for a, b in zip(maxima, averages))} | "
                     f"{per_seed(g1)}")

@@ -132,7 +132,7 @@ def figure(runs, out):
     """Left: greedy lines against core-minutes, every candidate and seed. Right: the default's
     greedy and training lines against placements (its core-minutes grow in proportion to them, so
     a third panel against core-minutes would repeat this one)."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12.5, 4.8))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10.5, 5.6), layout="constrained")
     colours = dict(zip(CANDIDATES, plt.cm.tab10.colors))
     for name, seeds in runs.items():
         for i, run in enumerate(seeds.values()):
@@ -142,7 +142,9 @@ def figure(runs, out):
     a.axhline(26, color="grey", ls=":", lw=1, label="goal: 26 (the paper's lowest average)")
     a.set(xlabel="core-minutes of training", ylabel="greedy lines per game (50 games)",
           title="Every candidate, every seed (γ = 0.9 unless named)")
-    a.legend(fontsize=7, loc="upper left")
+    # below the panel: in its upper left corner it sat on the columns run's peak
+    a.legend(fontsize=8.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
+             frameon=False)
     if DEFAULT not in runs:
         b.text(0.5, 0.5, f"no run of {DEFAULT} yet", ha="center", transform=b.transAxes)
     for i, (seed, run) in enumerate(sorted(runs.get(DEFAULT, {}).items())):
@@ -158,11 +160,11 @@ def figure(runs, out):
     b.set(xlabel="placements (millions)", ylabel="lines per game",
           title=f"The default ({DEFAULT}) against placements")
     if DEFAULT in runs:
-        b.legend(fontsize=7, loc="upper left")
-    fig.text(0.5, 0.005, "Training (sampled actions): mean over the games that ended in each block "
-             "of 10 updates (compact.py's train.csv; 81,920 placements at 64 envs); greedy: mean "
-             "of 50 games per evaluation. No other smoothing.", ha="center", fontsize=7)
-    fig.tight_layout(rect=(0, 0.03, 1, 1))
+        b.legend(fontsize=8.5, loc="upper left")
+    # a caption of the figure's width, in 8.5 pt: at 7 pt on a 12.5-inch figure it printed at 5
+    fig.supxlabel("Training (sampled actions): mean over the games that ended in each block of "
+                  "10 updates (compact.py's train.csv; 81,920 placements at 64 envs);\ngreedy: "
+                  "mean of 50 games per evaluation. No other smoothing.", fontsize=8.5)
     fig.savefig(out / "fig_tetris_search.png", dpi=110)
     plt.close(fig)
 

@@ -766,6 +766,14 @@ def legend_colours(fig):
     return found
 
 
+def title_colours(fig):
+    """{panel title: its colour} of every visible panel in `fig` (the training figures name a
+    setting in its panel's title, in its colour)."""
+    import matplotlib.colors
+    return {ax.get_title(): matplotlib.colors.to_hex(ax.title.get_color()) for ax in fig.axes
+            if ax.get_visible()}
+
+
 def test_a_gamma_has_one_colour_whatever_settings_a_figure_has(tmp_path, monkeypatch):
     """Issue 27: γ = 0.9 had Figure 8's third colour and Figure 14's fourth. Now every γ of the
     grids has its own colour, the same beside any other settings, apart from adaptive's,
@@ -792,7 +800,8 @@ def test_a_gamma_has_one_colour_whatever_settings_a_figure_has(tmp_path, monkeyp
         counts = {setting: "1 seed" for setting in runs}
         plots.curve_figure("tetris", runs, tmp_path, counts=counts)
         plots.gamma_figure("tetris", runs, tmp_path)
-    first, first_gamma, second, second_gamma = map(legend_colours, kept)
+    first, second = title_colours(kept[0]), title_colours(kept[2])
+    first_gamma, second_gamma = legend_colours(kept[1]), legend_colours(kept[3])
     want = matplotlib.colors.to_hex(plots.GAMMA_COLORS[0.9])
     assert first["γ = 0.9 (1 seed)"] == second["γ = 0.9 (1 seed)"] == want
     assert first_gamma["γ = 0.9"] == second_gamma["γ = 0.9"] == want
@@ -926,6 +935,156 @@ def test_the_eval_figure_draws_a_panel_per_setting_bands_dots_and_bars(tmp_path,
     bars = [c for c in side.collections if hasattr(c, "get_segments") and len(c.get_segments())]
     tops = sorted(max(seg[:, 1].max() for seg in bar.get_segments()) for bar in bars)
     assert abs(tops[-1] - high) < 1e-9
+
+
+def smallest_printed_text(fig, width=9.0):
+    """The smallest visible text of `fig` in points, printed `width` inches wide (about a README
+    page)."""
+    import matplotlib.text
+    fig.canvas.draw()
+    texts = [text for text in fig.findobj(matplotlib.text.Text)
+             if text.get_visible() and text.get_text()]
+    return min(text.get_fontsize() for text in texts) * width / fig.get_size_inches()[0]
+
+
+def made_up_runs(task, levels, episodes=200):
+    """{setting: {seed: (episodes, updates)}} as logs.load_task gives them: each seed's measure
+    rising linearly to its level over `episodes` episodes, 10 steps apart (a success ratio: goals
+    reached at that rate)."""
+    steps = np.arange(1, episodes + 1) * 10.0
+    runs = {}
+    for setting, by_seed in levels.items():
+        runs[setting] = {}
+        for seed, level in by_seed.items():
+            values = np.linspace(0, level, episodes)
+            ep = {"global_step": steps, "weight": np.ones(episodes), "lines": values,
+                  "paths": values,
+                  "goal_reached": (np.arange(episodes) % 10 < 10 * level).astype(float)}
+            runs[setting][seed] = (ep, {"global_step": steps[::10]})
+    return runs
+
+
+def band_and_bar_highs(fig):
+    """The highest point of every band (fill_between) and every error bar drawn in `fig`."""
+    highs = []
+    for ax in fig.axes:
+        for collection in ax.collections:
+            if hasattr(collection, "get_segments") and len(collection.get_segments()):
+                highs += [seg[:, 1].max() for seg in collection.get_segments()]
+            elif hasattr(collection, "get_paths") and not hasattr(collection, "get_offsets"):
+                highs += [path.vertices[:, 1].max() for path in collection.get_paths()]
+    return highs
+
+
+def test_the_training_figure_draws_a_panel_per_setting_with_every_seed(tmp_path, monkeypatch):
+    """Issue 39: Figure 14's seven training bands overlapped unreadably. A panel per setting on
+    one y range, each seed drawn (an outlier seed at 9 paths inside the axis), adaptive's mean
+    faint in the others; the last panel holds each seed's training-table score and the table's
+    bootstrap CI; no band or bar below 0 paths; legible at page width."""
+    import plots
+    levels = {"adaptive": {1: 1.0, 2: 1.2, 3: 0.8, 4: 9.0},
+              "fixed0.99": {1: 0.0, 2: 0.0, 3: 0.0, 4: 3.0},
+              "fixed0.75": {1: 1.0, 2: 1.1, 3: 0.9}}
+    runs = made_up_runs("arm_continuing", levels)
+    counts = {setting: f"{len(by_seed)} seeds" for setting, by_seed in runs.items()}
+    kept = kept_figures(monkeypatch)
+    path = plots.curve_figure("arm_continuing", runs, tmp_path, counts=counts)
+    assert path.name == "fig14_continuing_paths.png" and path.stat().st_size > 1000
+    fig = kept[0]
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 4  # a panel per setting and the scores'
+    assert [ax.get_title() for ax in panels[:3]] == ["adaptive (4 seeds)", "γ = 0.99 (4 seeds)",
+                                                    "γ = 0.75 (3 seeds)"]
+    assert len({ax.get_ylim() for ax in panels}) == 1  # the same axes in every panel
+    _, stack = plots.binned_curves("arm_continuing", runs["adaptive"])
+    low, high = panels[0].get_ylim()
+    assert low <= 0 and np.nanmax(stack) > 8 and np.nanmax(stack) <= high  # the outlier seed
+    # adaptive's panel: a line per seed and its mean; the others add adaptive's mean, faint
+    assert len(panels[0].lines) == 4 + 1 and len(panels[1].lines) == 4 + 2
+    side = panels[-1]
+    dots = np.concatenate([c.get_offsets()[:, 1] for c in side.collections
+                           if len(c.get_offsets()) > 1])
+    scores = [stats.training_score("arm_continuing", ep) for by_seed in runs.values()
+              for ep, _ in by_seed.values()]
+    assert sorted(dots) == pytest.approx(sorted(scores))
+    fixed = [stats.training_score("arm_continuing", ep) for ep, _ in runs["fixed0.99"].values()]
+    assert plots.training_interval("arm_continuing", fixed) == pytest.approx(
+        stats.bootstrap_ci(fixed))  # the training table's interval
+    lows = band_and_bar_lows(fig)
+    assert lows and min(lows) >= 0
+    caption = fig._suptitle.get_text().replace("\n", " ")
+    assert "clipped at 0 (paths cannot be negative)" in caption and "(Table 4)" in caption
+    assert "adaptive: its mean, faint in the other panels" in [
+        text.get_text() for legend in fig.legends for text in legend.get_texts()]
+    assert smallest_printed_text(fig) >= 7
+    # the paper's axis: the same panels, each seed against its own episodes
+    plots.curve_figure("arm_continuing", runs, tmp_path, counts=counts, episode_axis=True)
+    episodes = [ax for ax in kept[1].axes if ax.get_visible()]
+    assert len(episodes) == 4 and episodes[0].get_xlabel() == "training episodes"
+    assert (tmp_path / "fig14_continuing_paths_episodes.png").exists()
+
+
+def test_a_ratios_training_band_and_bar_stay_in_0_to_1(tmp_path, monkeypatch):
+    """The episodic arm's success ratio: every band and bar of its training figure within
+    [0, 1], and the caption says what it is clipped to."""
+    import plots
+    runs = made_up_runs("arm_episodic", {"adaptive": {1: 1.0, 2: 1.0, 3: 0.3},
+                                         "fixed0.98": {1: 0.0, 2: 0.0, 3: 0.6}})
+    kept = kept_figures(monkeypatch)
+    plots.curve_figure("arm_episodic", runs, tmp_path, counts={s: "3 seeds" for s in runs})
+    fig = kept[0]
+    assert min(band_and_bar_lows(fig)) >= 0 and max(band_and_bar_highs(fig)) <= 1
+    assert "clipped to [0, 1] (a success ratio)" in fig._suptitle.get_text().replace("\n", " ")
+    assert plots.clip_to_measure("arm_episodic", np.array([-0.2, 1.3])).tolist() == [0, 1]
+
+
+def test_the_move_order_strips_seed_labels_do_not_overlap(tmp_path, monkeypatch):
+    """Issue 39: the Tetris strip's 15 seed labels sat on top of each other. Each panel's row
+    labels are apart, every row of a 5-seed panel is labelled, and the text reads at page
+    width."""
+    import plots
+    rng = np.random.default_rng(0)
+
+    def rows(n):
+        return [{"seed": seed, "moves": rng.random(50) < 0.7} for seed in range(1, n + 1)]
+
+    groups = [("Tetris", "tetris", rows(15)), ("Episodic arm", "arm_episodic", rows(5)),
+              ("Continuing arm", "arm_continuing", rows(5))]
+    kept = kept_figures(monkeypatch)
+    plots.move_order_figure(groups, tmp_path)
+    fig = kept[0]
+    assert smallest_printed_text(fig) >= 7
+    renderer = fig.canvas.get_renderer()
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    for ax in panels:
+        labels = [label for label in ax.get_yticklabels() if label.get_text()]
+        boxes = [label.get_window_extent(renderer) for label in labels]
+        for a, b in itertools.combinations(boxes, 2):
+            assert not a.overlaps(b), ax.get_title()
+        assert labels[0].get_text() == "1"
+    assert [label.get_text() for label in panels[1].get_yticklabels()] == list("12345")
+
+
+def test_the_coin_flip_figure_stacks_close_meeting_points(tmp_path, monkeypatch):
+    """Issue 39: 15 Tetris seeds' meeting points as lines drew over each other. A dot per seed,
+    dots that would touch stacked: none overlaps another."""
+    import plots
+    assert plots.stacked_levels([0.9, 0.905, 0.95, 0.91, 0.9], 0.014) == [0, 2, 0, 3, 1]
+    rng = np.random.default_rng(0)
+    met = [0.9, 0.9, 0.905, 0.91, 0.93, 0.86] + list(0.88 + 0.03 * rng.random(9))
+    rows = [{"meeting": m, "null": rng.normal(0.75, 0.03, 200)} for m in met]
+    groups = [("Tetris", "tetris", rows), ("Episodic arm", "arm_episodic", rows[:5])]
+    kept = kept_figures(monkeypatch)
+    plots.coin_flip_figure(groups, tmp_path)
+    fig = kept[0]
+    fig.canvas.draw()
+    dots = [c for c in fig.axes[0].collections if len(c.get_offsets())]
+    assert len(dots) == 1 and len(dots[0].get_offsets()) == len(met)
+    pixels = dots[0].get_offset_transform().transform(dots[0].get_offsets())
+    diameter = np.sqrt(dots[0].get_sizes()[0]) * fig.dpi / 72
+    for a, b in itertools.combinations(pixels, 2):
+        assert np.hypot(*(a - b)) >= diameter
+    assert smallest_printed_text(fig) >= 7
 
 
 def test_the_console_says_in_a_few_lines_what_was_written(tmp_path, capsys):
@@ -1207,3 +1366,24 @@ def test_the_meeting_figure_reads_at_page_width_and_its_seed_labels_do_not_overl
     lows = [seg[:, 1].min() for c in continuing.collections if hasattr(c, "get_segments")
             for seg in c.get_segments()]
     assert lows and min(lows) == 0
+
+
+def test_the_tetris_search_figure_reads_at_page_width_with_its_legend_off_the_curves(
+        tmp_path, monkeypatch):
+    """Issue 39: its legends and caption were 7 pt on a 12.5-inch figure (5 pt at page width),
+    and the left legend sat on the default's peak. Every text at least 7 pt printed 9 inches
+    wide; the left panel's legend below it."""
+    import tetris_search
+    evals = [(1e6 * k, 3.0 * k, 10.0 * k) for k in range(1, 11)]
+    train = [{"global_step": str(1e5 * k), "lines_mean": str(k / 2)} for k in range(1, 101)]
+    runs = {name: {seed: {"evals": evals, "train": train} for seed in (1, 2)}
+            for name in list(tetris_search.CANDIDATES)[:3] + [tetris_search.DEFAULT]}
+    kept = kept_figures(monkeypatch)
+    tetris_search.figure(runs, tmp_path)
+    fig = kept[0]
+    assert smallest_printed_text(fig) >= 7
+    renderer = fig.canvas.get_renderer()
+    left = fig.axes[0]
+    assert not left.get_legend().get_window_extent(renderer).overlaps(
+        left.get_window_extent(renderer))
+    assert (tmp_path / "fig_tetris_search.png").stat().st_size > 1000
