@@ -7,9 +7,9 @@ search_arm_continuing/, made by `grid.py search_arm_episodic` and collected), on
 candidate and seed, and the reference controllers' rows on the same evaluation episodes
 (figures/references.py). Writes `arm_search.md` (the table) and `fig_arm_search.png` (greedy
 score against env steps and against core-minutes of training for every candidate and seed, with
-the straight-line floor and the planner's ceiling). The score of an evaluation is the success
-ratio (episodic) or the paths per episode (continuing) of its greedy episodes; core-minutes are
-evals.csv's train_cpu_s.
+the straight-line floor and the planner's ceiling; the continuing arm's a row per gamma). The
+score of an evaluation is the success ratio (episodic) or the paths per episode (continuing) of
+its greedy episodes; core-minutes are evals.csv's train_cpu_s.
 """
 import argparse
 import csv
@@ -18,6 +18,7 @@ import shlex
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -25,6 +26,7 @@ import numpy as np  # noqa: E402
 
 import grid  # noqa: E402  (this folder: the candidates' flags)
 from logs import reference_scores  # noqa: E402  (this folder: the reference controllers' logs)
+from plots import step_label  # noqa: E402  (ticks as 50k)
 
 HERE = Path(__file__).resolve().parent
 TASKS = {"search_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm"),
@@ -209,23 +211,64 @@ def table(task, runs, refs, finished=(), base_runs=None):
     return lines
 
 
+def candidate_colours(data):
+    """A colour per candidate, the same in every panel: tab10's in the order they first come."""
+    names = list(dict.fromkeys(candidate for runs, _ in data.values() for candidate, _ in runs))
+    return dict(zip(names, plt.get_cmap("tab10").colors * 2))
+
+
+# a task with more (candidate, gamma) pairs than this gets a panel per gamma: the continuing
+# arm's 13 pairs on one panel were a tangle
+MOST_PAIRS = 8
+
+
+def panel_groups(data):
+    """[(task, title, runs)]: a row's runs, a task's all of them, or one gamma's where a task has
+    over MOST_PAIRS (candidate, gamma) pairs; a gamma with one or two pairs joins the row with
+    the fewest."""
+    groups = []
+    for task, (runs, _) in data.items():
+        title = TASKS[task][2]
+        if len(runs) <= MOST_PAIRS:
+            groups.append((task, title, runs))
+            continue
+        pairs = {}
+        for _, gamma in runs:
+            pairs[gamma] = pairs.get(gamma, 0) + 1
+        rows = [[gamma] for gamma in sorted(pairs, key=float) if pairs[gamma] > 2]
+        for gamma in sorted((g for g in pairs if pairs[g] <= 2), key=float):
+            if rows:
+                min(rows, key=lambda row: sum(pairs[g] for g in row)).append(gamma)
+            else:
+                rows.append([gamma])
+        for row in rows:
+            names = " and ".join(sorted(row, key=float))
+            groups.append((task, f"{title}, γ = {names}",
+                           {key: value for key, value in runs.items() if key[1] in row}))
+    return groups
+
+
 def figure(data, out):
-    """Greedy score of every candidate and seed against env steps (top) and core-minutes of
-    training (bottom), a column per task, with the reference controllers' means."""
-    fig, axes = plt.subplots(2, len(TASKS), figsize=(12, 7.5), squeeze=False)
+    """Greedy score of every candidate and seed against env steps (left) and core-minutes of
+    training (right), a row per task (per gamma where a task has many candidates:
+    panel_groups), with the reference controllers' means; a legend per row beside it, off the
+    curves. Colour: candidate, marker: gamma, line style: seed. Sized to read at page width."""
+    groups = panel_groups(data)
+    fig, axes = plt.subplots(len(groups), 2, figsize=(10.5, 2.9 * len(groups) + 0.8),
+                             squeeze=False, layout="constrained")
     markers = (".", "x", "+", "^")
-    for column, (task, (measure, ylabel, title)) in enumerate(TASKS.items()):
-        runs, refs = data[task]
-        for row, (x_index, xlabel) in enumerate(((0, "env steps"),
-                                                 (1, "core-minutes of training"))):
+    colours = candidate_colours(data)
+    for row, (task, title, runs) in enumerate(groups):
+        measure, ylabel, _ = TASKS[task]
+        refs = data[task][1]
+        gammas = grid.GRIDS[task]["gammas"]
+        for column, (x_index, xlabel) in enumerate(((0, "env steps"),
+                                                    (1, "core-minutes of training"))):
             ax = axes[row][column]
-            # a colour per (candidate, gamma), a marker per gamma, a line style per seed
-            colours = dict(zip(runs, plt.get_cmap("tab10").colors * 2))
-            gammas = grid.GRIDS[task]["gammas"]
             for (candidate, gamma), by_seed in runs.items():
                 for seed, evals in sorted(by_seed.items()):
                     ax.plot([e[x_index] for e in evals], [e[2] for e in evals],
-                            color=colours[candidate, gamma],
+                            color=colours[candidate],
                             linestyle=("-", "--", ":")[(seed - 1) % 3],
                             marker=markers[gammas.index(gamma) % len(markers)],
                             label=f"{candidate} γ {gamma} s{seed}")
@@ -234,18 +277,22 @@ def figure(data, out):
                     ax.axhline(np.mean(list(refs[controller].values())), color="k",
                                linestyle=style, linewidth=1,
                                label=controller.replace("_", " ") + " (mean over seeds)")
-            ax.set_title(title, fontsize=10)
+            ax.set_title(title, fontsize=10.5)
             ax.set_xlabel(xlabel)
+            if x_index == 0:  # 300000 beside 250000 ran together
+                ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(step_label))
             ax.set_ylabel(ylabel)
             if measure == "paths":  # the learners' 0-2 paths and the planner's ~200 on one axis
                 ax.set_yscale("symlog", linthresh=1)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
-            else:
+            if not ax.get_legend_handles_labels()[0]:
                 ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
+        side = axes[row][-1]
+        if side.get_legend_handles_labels()[0]:  # the same lines in both panels: one legend
+            side.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8.5,
+                        frameon=False)
     fig.suptitle("Arm-learner search: greedy evaluations against env steps and training CPU, "
-                 "goals anywhere (line style: seed)")
-    fig.tight_layout()
+                 "goals anywhere\n(colour: candidate, marker: γ, line style: seed)",
+                 fontsize=11)
     fig.savefig(out, dpi=110)
     plt.close(fig)
 

@@ -244,8 +244,10 @@ def path_counts(rows):
 
 
 def figure(data, out):
-    """Greedy score against core-minutes of training, a column per task."""
-    fig, axes = plt.subplots(1, len(TASKS), figsize=(12, 4.8), squeeze=False)
+    """Greedy score against core-minutes of training, a column per task, its legend below it
+    (off the curves). Sized to read at page width."""
+    fig, axes = plt.subplots(1, len(TASKS), figsize=(10.5, 6.2), squeeze=False,
+                             layout="constrained")
     for column, (task, (measure, ylabel, title)) in enumerate(TASKS.items()):
         runs, refs = data[task]
         ax = axes[0][column]
@@ -259,18 +261,19 @@ def figure(data, out):
             if refs[controller]:
                 ax.axhline(np.mean(list(refs[controller].values())), color="k", linestyle=style,
                            linewidth=1, label=controller.replace("_", " ") + " (mean of seeds)")
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, fontsize=10.5)
         ax.set_xlabel("core-minutes of training")
         ax.set_ylabel(ylabel)
         if measure == "paths":
             ax.set_yscale("symlog", linthresh=1)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=6, ncol=2)
+            # below the panel: inside, a 6 pt legend sat on the continuing arm's curves
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8.5,
+                      frameon=False)
         else:
             ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
     fig.suptitle("Learner search on the issue 37 scale: greedy evaluations against training CPU "
-                 "(line style: seed)")
-    fig.tight_layout()
+                 "(line style: seed)", fontsize=11)
     fig.savefig(out, dpi=110)
     plt.close(fig)
 

@@ -21,6 +21,7 @@ about 0.1 paths per episode beside 20, has no rise to speak of and cannot flatte
 
 import argparse
 import json
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -272,9 +273,13 @@ def pilot_table(pilot, runs, earlier):
 
 
 def pilot_figure(pilots, out):
+    """A panel per pilot: each evaluation thin, S(B) bold, the earlier budget and 3x marked; each
+    panel's legend below it (inside, it sat on the curves), its title wrapped to its width. Sized
+    to read at page width."""
     cols = min(2, len(pilots))
     rows = -(-len(pilots) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.4 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.1 * rows), squeeze=False,
+                             layout="constrained")
     for ax in axes.flat[len(pilots):]:
         ax.set_visible(False)
     for ax, (pilot, runs) in zip(axes.flat, pilots.items()):
@@ -288,12 +293,15 @@ def pilot_figure(pilots, out):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
         ax.xaxis.set_major_formatter(
             matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
-        ax.set(title=title, xlabel="env steps (dotted: earlier budget, dashed: 3x)")
-        ax.title.set_fontsize(9)
-        ax.legend(fontsize=7)
+        # one line cut "paths per 5,000-step episode" off at the figure's edge
+        ax.set_title(textwrap.fill(title, 50), fontsize=10)
+        ax.set_xlabel("env steps (dotted: earlier budget, dashed: 3x)", fontsize=9.5)
+        ax.tick_params(labelsize=9)
+        names = ax.get_legend_handles_labels()[1]
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=8.5, frameon=False,
+                  ncol=1 if max(map(len, names)) > 24 else 3)
     fig.suptitle("Pilot, one seed per setting. Thin: each evaluation; bold: S(B), the mean of the "
-                 "evaluations in the last 20% of B", fontsize=9)
-    fig.tight_layout()
+                 "evaluations in the last 20% of B", fontsize=11)
     fig.savefig(out / "fig_pilot.png", dpi=120)
     plt.close(fig)
 

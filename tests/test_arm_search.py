@@ -119,3 +119,89 @@ def test_path_endings_count_collisions_per_attempted_path(tmp_path):
     # training: 12 paths, 1 collision in 13 attempts, 100 steps / 12 paths; greedy: 2 episodes,
     # 1 ending in a collision, 1 in 9 attempts, 80 steps / 8 paths
     assert cells[1:] == ["12", "7.7%", "8.3", "2", "50%", "11.1%", "10.0"]
+
+
+def kept_figures(monkeypatch):
+    """The figures the scripts draw, kept open instead of closed after saving, in order."""
+    import matplotlib.pyplot as plt
+    kept = []
+    monkeypatch.setattr(plt, "close", kept.append)
+    return kept
+
+
+def check_legible_and_legends_off_the_data(fig, width=9.0):
+    """Every text at least 7 pt printed `width` inches wide (about a README page); titles, axis
+    labels and legends inside the figure; no legend over a panel."""
+    import matplotlib.text
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for text in fig.findobj(matplotlib.text.Text):
+        if text.get_visible() and text.get_text():
+            assert text.get_fontsize() * width / fig.get_size_inches()[0] >= 7, text.get_text()
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    legends = [ax.get_legend() for ax in shown if ax.get_legend()] + list(fig.legends)
+    assert legends
+    named = [fig._suptitle] + [legend for legend in legends]
+    named += [part for ax in shown for part in (ax.title, ax.xaxis.label, ax.yaxis.label)
+              if part.get_text()]
+    for part in named:
+        box = part.get_window_extent(renderer)
+        assert fig.bbox.x0 - 1 <= box.x0 and box.x1 <= fig.bbox.x1 + 1, part
+        assert fig.bbox.y0 - 1 <= box.y0 and box.y1 <= fig.bbox.y1 + 1, part
+    panels = [ax.get_window_extent(renderer) for ax in shown]
+    for legend in legends:
+        box = legend.get_window_extent(renderer)
+        assert not any(box.overlaps(panel) for panel in panels)
+
+
+def search_data(pairs, task):
+    """{task: (runs, refs)} as the search scripts read them: each (candidate, gamma) pair with two
+    seeds of five evaluations, the references at 0.2 and 200."""
+    evals = [(25_000 * (i + 1), 5.0 * (i + 1), 0.1 * i) for i in range(5)]
+    runs = {pair: {1: evals, 2: [(s, m, v + 0.05) for s, m, v in evals]} for pair in pairs}
+    refs = {"straight_line": {1: 0.2, 2: 0.2}, "grid_planner": {1: 200.0, 2: 200.0}}
+    return {task: (runs, refs)}
+
+
+def test_the_search_figures_legends_are_legible_and_off_the_curves(tmp_path, monkeypatch):
+    """Issue 39: fig_arm_search's legends sat on the continuing arm's curves and 13 (candidate,
+    gamma) pairs shared one panel, tab10's colours twice over; fig_arm_search37's legends were
+    6 pt. Now a row per gamma where a task has many pairs, a colour per candidate, and legends
+    beside or below the panels in type that reads at page width."""
+    continuing = [("a", "0.75"), ("b", "0.75"), ("c", "0.75"), ("d", "0.75"), ("a", "0.98"),
+                  ("d", "0.98"), ("e", "0.98"), ("f", "0.98"), ("a", "0.99"), ("g", "0.99"),
+                  ("h", "0.99"), ("a", "0.9")]
+    data = {**search_data([("a", "0.98"), ("b", "0.98")], "search_arm_episodic"),
+            **search_data(continuing, "search_arm_continuing")}
+    groups = arm_search.panel_groups(data)
+    assert [title for _, title, _ in groups] == [
+        "episodic arm", "continuing arm, γ = 0.75", "continuing arm, γ = 0.98",
+        "continuing arm, γ = 0.9 and 0.99"]  # 0.9's one pair joins the row with the fewest
+    assert sum(len(runs) for _, _, runs in groups[1:]) == len(continuing)
+    colours = arm_search.candidate_colours(data)
+    assert len(set(colours.values())) == len(colours) == 8  # a colour per candidate
+    kept = kept_figures(monkeypatch)
+    arm_search.figure(data, tmp_path / "fig_arm_search.png")
+    check_legible_and_legends_off_the_data(kept[0])
+    data37 = {**search_data([("fix", "0.98"), ("fix", "0.5")], "search37_arm_episodic"),
+              **search_data([("fix", "0.75"), ("fix_nocut", "0.99")],
+                            "search37_arm_continuing")}
+    arm_search37.figure(data37, tmp_path / "fig_arm_search37.png")
+    check_legible_and_legends_off_the_data(kept[1])
+    assert (tmp_path / "fig_arm_search37.png").stat().st_size > 1000
+
+
+def test_the_pilot_figures_titles_fit_and_its_legends_are_off_the_curves(tmp_path, monkeypatch):
+    """Issue 39: the last panel's title ran past the figure's edge ("paths per 5,000-step
+    episode" cut off) and the legends sat on the curves."""
+    import numpy as np
+    import pilot
+    steps = np.arange(1, 13) * 25_000.0
+    runs = [("adaptive", "adaptive", steps, steps / 1e5), ("fixed0.75", "γ = 0.75", steps,
+                                                           steps / 2e5)]
+    pilots = {name: runs for name in ("pilot_planning_episodic", "pilot_planning_continuing",
+                                      "pilot37_arm_continuing")}
+    kept = kept_figures(monkeypatch)
+    pilot.pilot_figure(pilots, tmp_path)
+    check_legible_and_legends_off_the_data(kept[0])
+    assert "paths per 5,000-step" in kept[0].axes[1].get_title()
