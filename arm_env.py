@@ -141,9 +141,8 @@ class ArmEnv(gym.Env):
       1-D joint range in two and leaves goals unreachable. Otherwise a sequence of
       `("circle", x, y, r)` and `("box", x_min, y_min, x_max, y_max)`; `()` for none.
     * `max_goal_distance=None`: goals anywhere in the free joint space, the paper's random goals
-      (a straight joint-space path then meets an obstacle about half the time, so the task
-      needs planning). A number (rad, > 4 * beta) keeps goals that near: the earlier default
-      1.0 made a straight path collide in about 4% of paths.
+      (at the default scale a straight joint-space path then reaches only 29% of them, so the
+      task needs planning). A number (rad, > 4 * beta) keeps goals that near.
     * `observation="workspace"`: or "joints" (see Observation Space).
     * `elbow_limit=None`: every joint turns in [-pi, pi]. A number (rad, in (0, pi]) stops the
       joints after the first at +-elbow_limit, as a real arm's elbow stop would: below about 1.81
