@@ -77,7 +77,7 @@ NEWER = {"pilot_arm_episodic": "pilot_planning_episodic",
          "pilot_arm_continuing": "pilot_planning_continuing",
          "pilot_planning_episodic": "pilot37_arm_episodic",
          "pilot_planning_continuing": "pilot37_arm_continuing"}
-SEEDS, CAP_HOURS = 5, 25  # the grids' seeds, and the core-hours the three grids may take together
+SEEDS = 5  # the grids' seeds
 # the budgets checked, in units of the earlier grid's
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5, 10)
 
@@ -183,8 +183,7 @@ def budget_table(pilots):
     lines = ["### The budgets chosen", "",
              f"Core-hours for {SEEDS} seeds of every setting: the pilot's training CPU per step "
              "(mean over its runs) times the budget, plus the evaluations' measured share where "
-             "grid.py timed the runs. "
-             f"The three grids together may take about {CAP_HOURS} core-hours.", "",
+             "grid.py timed the runs (the grids' cap and plan: docs/experiments.md).", "",
              "| grid | runs | pilot: S at the earlier budget → at the last budget checked, "
              "per run | pilot flat from | core-hours there | budget run (grid.py) | core-hours |",
              "|---|---|---|---|---|---|---|"]

@@ -402,7 +402,7 @@ def cost_table(data):
              "Process CPU: grid.py's process_cpu.csv, a row per process (start-up, evaluations "
              "and checkpoints included), for the runs it timed.", "",
              "| grid | runs (finished) | budget | training CPU-min per finished run, median [min, "
-             "max] | training core-hours, all runs so far | process core-hours (runs timed) |",
+             "max] | training core-hours, all runs (finished or not) | process core-hours (runs timed) |",
              "|---|---|---|---|---|---|"]
     for task in TASKS:
         runs = evaluated_runs(data / task)
