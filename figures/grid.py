@@ -126,20 +126,21 @@ GRIDS = {
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
                    # 4 evaluations (200 games) in a run's last 20%: at 7.5M, 8M, 8.5M and 9M steps
                    args=["--eval-every", "500000"]),
-    # the arm grids: sac_adg.py's defaults, the paper's goals anywhere. Their committed logs
-    # (figures/data/arm_*) are issue 26's, made on the earlier scale (beta 0.15) with the copies
-    # that chained arrivals and the continuing 200-step cut, budgets from pilot_planning_*; today's
-    # defaults (beta 0.8, the fixed copies, whole training episodes) make other runs, so
-    # --skip-committed reruns them, with the budgets pilot37_* gives; the near-goal grids are in
-    # figures/data/earlier/near_goals/
-    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=150_000,
+    # the arm grids: sac_adg.py's defaults (the default scale, beta 0.8; goals anywhere, as the
+    # paper draws them), budgets from the pilot (figures/pilot.md, pilot37_*): the episodic arm
+    # where every started pilot run is flat, the continuing arm the pilot's longest (gamma 0.99
+    # is not flat within it). The committed logs of figures/data/arm_* ran on the earlier scale
+    # (beta 0.15), so --skip-committed reruns every one of them
+    "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=75_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
-                         # 50 start/goal pairs, 3 evaluations (150 episodes) in a run's last 20%
-                         args=["--eval-every", "10000", "--eval-episodes", "50"]),
-    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=150_000,
+                         # 50 start/goal pairs, 3 evaluations (150 episodes) in a run's last 20%:
+                         # at 65k, 70k and 75k steps
+                         args=["--eval-every", "5000", "--eval-episodes", "50"]),
+    "arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0", total_steps=300_000,
                            gammas=["adaptive", "increasing", "0.5", "0.75", "0.85", "0.9", "0.99"],
-                           # whole 5,000-step evaluation episodes, as issue 25's goal counts paths
-                           args=["--eval-every", "10000", "--eval-episodes", "10",
+                           # the pilot's evaluations: 10 whole 5,000-step episodes every 25k
+                           # steps, 3 of them in a run's last 20% (250k, 275k, 300k)
+                           args=["--eval-every", "25000", "--eval-episodes", "10",
                                  "--eval-max-steps", "5000"]),
     # Eq. 17 critics (ppo_adg.py's default --critic-target td) with the earlier MLP learner: the
     # adaptive row of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran
