@@ -117,6 +117,10 @@ ARM37_CONTINUING.update({
     "fix_nocut_a001": [*scale37(), *WHOLE_EPISODES, "--alpha", "0.001"],
     "fix_nocut_auto": [*scale37(), *WHOLE_EPISODES, "--autotune-alpha"],
     "fix_nocut_pen3": [*scale37(collision_penalty=3.0), *WHOLE_EPISODES],
+    # added after the candidates above had run: the paper's constant alpha (Eq. 19) at the value
+    # the tuned alpha ended at in both its gamma 0.99 runs (0.016 and 0.015), since the tuned one
+    # met the goal the default missed and tuning alpha departs from the paper's constant
+    "fix_nocut_a0015": [*scale37(), *WHOLE_EPISODES, "--alpha", "0.015"],
 })
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
