@@ -122,6 +122,8 @@ ARM37_CONTINUING.update({
     # met the goal the default missed and tuning alpha departs from the paper's constant
     "fix_nocut_a0015": [*scale37(), *WHOLE_EPISODES, "--alpha", "0.015"],
 })
+# its episodic runs (the training cut acts on the continuing arm only)
+ARM37_CANDIDATES["fix_a0015"] = [*scale37(), "--alpha", "0.015"]
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
 # grids left.
