@@ -124,6 +124,9 @@ ARM37_CONTINUING.update({
 })
 # its episodic runs (the training cut acts on the continuing arm only)
 ARM37_CANDIDATES["fix_a0015"] = [*scale37(), "--alpha", "0.015"]
+# the MLP learner of the Tetris grids made before the learner search (their args.json: 16 envs,
+# 4 minibatches, a 128,128 tanh MLP), spelt out: ppo_adg.py's defaults are the column network now
+MLP_LEARNER = ["--net", "mlp", "--hidden", "128,128", "--num-envs", "16", "--num-minibatches", "4"]
 # Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
 # run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
 # grids left.
@@ -152,9 +155,9 @@ GRIDS = {
     # adaptive row of Table 2 again, and the c sweep; the earlier `tetris` grid and `ppo_csweep` ran
     # with the T-step target
     "tetris_adaptive": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=3_000_000,
-                            gammas=["adaptive"]),
+                            gammas=["adaptive"], args=MLP_LEARNER),
     "tetris_csweep": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=1_500_000,
-                          gammas=["adaptive"],
+                          gammas=["adaptive"], args=MLP_LEARNER,
                           variants={f"c{c}": ["--c", c]
                                     for c in ("0.001", "0.003", "0.01", "0.03")}),
     # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed
