@@ -874,16 +874,27 @@ def test_the_eval_caption_counts_earlier_evaluations_off_the_axis(tmp_path, monk
     assert "clipped to [0, 1] (a success ratio)" in caption
 
 
-def band_and_bar_lows(fig):
-    """The lowest point of every band (fill_between) and every error bar drawn in `fig`."""
-    lows = []
+def band_and_bar_ys(fig):
+    """The y values of every band (fill_between) and every error bar drawn in `fig`, one array
+    per band or bar."""
+    ys = []
     for ax in fig.axes:
         for collection in ax.collections:
             if hasattr(collection, "get_segments") and len(collection.get_segments()):
-                lows += [seg[:, 1].min() for seg in collection.get_segments()]
+                ys += [seg[:, 1] for seg in collection.get_segments()]
             elif hasattr(collection, "get_paths") and not hasattr(collection, "get_offsets"):
-                lows += [path.vertices[:, 1].min() for path in collection.get_paths()]
-    return lows
+                ys += [path.vertices[:, 1] for path in collection.get_paths()]
+    return ys
+
+
+def band_and_bar_lows(fig):
+    """The lowest point of every band and every error bar drawn in `fig`."""
+    return [y.min() for y in band_and_bar_ys(fig)]
+
+
+def band_and_bar_highs(fig):
+    """The highest point of every band and every error bar drawn in `fig`."""
+    return [y.max() for y in band_and_bar_ys(fig)]
 
 
 def test_a_counts_band_and_bar_never_go_below_0(tmp_path, monkeypatch):
@@ -964,18 +975,6 @@ def made_up_runs(task, levels, episodes=200):
                   "goal_reached": (np.arange(episodes) % 10 < 10 * level).astype(float)}
             runs[setting][seed] = (ep, {"global_step": steps[::10]})
     return runs
-
-
-def band_and_bar_highs(fig):
-    """The highest point of every band (fill_between) and every error bar drawn in `fig`."""
-    highs = []
-    for ax in fig.axes:
-        for collection in ax.collections:
-            if hasattr(collection, "get_segments") and len(collection.get_segments()):
-                highs += [seg[:, 1].max() for seg in collection.get_segments()]
-            elif hasattr(collection, "get_paths") and not hasattr(collection, "get_offsets"):
-                highs += [path.vertices[:, 1].max() for path in collection.get_paths()]
-    return highs
 
 
 def test_the_training_figure_draws_a_panel_per_setting_with_every_seed(tmp_path, monkeypatch):
