@@ -149,6 +149,9 @@ def save_policy(path, out):
     arguments (what play() needs), the step it reached, its discounts and the machines and code
     that made it (made_by.json, where the run folder has one). The replay memory, critics and
     optimiser stay behind: a few hundred kB where a SAC checkpoint holds about 200 MB."""
+    folder = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(folder):  # before reading a checkpoint of hundreds of MB
+        raise ValueError(f"--save-policy: no folder {folder}")
     checkpoint, path = load(path)
     policy = {key: checkpoint[key] for key in POLICY_KEYS}
     run_dir = os.path.dirname(os.path.abspath(path))
@@ -160,9 +163,6 @@ def save_policy(path, out):
     if os.path.isfile(made_by):
         with open(made_by) as f:
             policy["made_by"] = json.load(f)
-    folder = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(folder):
-        raise ValueError(f"--save-policy: no folder {folder}")
     torch.save(policy, out)
     print(f"wrote {out} ({os.path.getsize(out) / 1e3:.0f} kB) from {path}")
     return out

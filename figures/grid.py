@@ -422,30 +422,24 @@ def stop_runs(running, started):
         log.close()
 
 
-class StopSignals(list):
-    """The stop signals caught so far, and the handlers they replaced."""
-    previous = {}
-
-
 def catch_stop_signals():
-    """A list that Ctrl-C (SIGINT) and SIGTERM append their signal numbers to, in place of
-    Python's KeyboardInterrupt and of ending the process: grid.py's loop checks it. The handlers
-    they replace are kept in the list's `previous` (restore_signals puts them back)."""
-    caught = StopSignals()
-    caught.previous = {number: signal.getsignal(number) for number in (signal.SIGINT,
-                                                                       signal.SIGTERM)}
+    """(caught, previous): a list that Ctrl-C (SIGINT) and SIGTERM append their signal numbers to,
+    in place of Python's KeyboardInterrupt and of ending the process (grid.py's loop checks it),
+    and the handlers they replace (restore_signals puts them back)."""
+    caught = []
+    previous = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
 
     def ask_to_stop(signum, frame):
         caught.append(signum)
 
-    signal.signal(signal.SIGINT, ask_to_stop)
-    signal.signal(signal.SIGTERM, ask_to_stop)
-    return caught
+    for number in previous:
+        signal.signal(number, ask_to_stop)
+    return caught, previous
 
 
-def restore_signals(caught):
+def restore_signals(previous):
     """Put back the handlers that catch_stop_signals replaced."""
-    for number, handler in caught.previous.items():
+    for number, handler in previous.items():
         signal.signal(number, handler)
 
 
@@ -589,7 +583,7 @@ def run_grid(args, parser):
     print(f"{args.jobs} at a time")
     # Ctrl-C and SIGTERM (also when started in the background, nohup ... &) ask the loop to stop
     # between two passes, never inside reap()
-    stop_signals = catch_stop_signals()
+    stop_signals, previous_handlers = catch_stop_signals()
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     running, failed, started = {}, [], {}
     def progress():
@@ -625,7 +619,7 @@ def run_grid(args, parser):
     if stop_signals:
         print("\nstopping: the runs save a checkpoint; run the same command again to resume")
         stop_runs(running, started)
-    restore_signals(stop_signals)
+    restore_signals(previous_handlers)
     bar.close()
     for run_dir in failed:
         print(f"failed: {run_dir} (see its stdout.log)")

@@ -233,8 +233,8 @@ def was_resumed(run):
 def timed_processes(run):
     """The run's process_cpu.csv columns (grid.py: a row per process), or None unless grid.py timed
     every process of the run: its first row starts at step 0, and no process that ran over a
-    minute logged no CPU (grid.py before its reap() held off Ctrl-C could log a finished process
-    at 0 s: Tetris adaptive seed 9)."""
+    minute logged no CPU (grid.py, before it stopped its runs with os.kill, could reap a process
+    that had just ended untimed and log it at 0 s: Tetris adaptive seed 9)."""
     if not (run / "process_cpu.csv").exists():
         return None
     processes = read_csv(run / "process_cpu.csv")

@@ -161,14 +161,14 @@ def test_stopping_times_a_process_that_ended_just_before(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "process_cpu.csv")))
     assert len(rows) == 1 and 0.5 <= float(rows[0]["cpu_s"]) < 2.0
     previous = {n: signal.getsignal(n) for n in (signal.SIGINT, signal.SIGTERM)}
-    caught = grid.catch_stop_signals()
+    caught, replaced = grid.catch_stop_signals()
     try:
         os.kill(os.getpid(), signal.SIGINT)
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.1)
         assert caught == [signal.SIGINT, signal.SIGTERM]
     finally:
-        grid.restore_signals(caught)
+        grid.restore_signals(replaced)
     assert {n: signal.getsignal(n) for n in previous} == previous
 
 
