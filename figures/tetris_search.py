@@ -27,9 +27,10 @@ BASELINE = "mlp"  # ppo_adg.py's defaults before this search: its cost per place
 DEFAULT = "columns"  # the candidate that became ppo_adg.py's default
 # name: what differs from ppo_adg.py's defaults before the search (gamma = 0.9 unless named)
 CANDIDATES = {
-    "mlp": "MLP 128-128 (tanh), 16 envs x 128 steps, 4 minibatches, lr 1e-3 (the old default)",
+    "mlp": "MLP 128-128 (tanh), 16 envs x 128 steps, 4 minibatches, lr 1e-3 (the MLP learner of "
+           "the earlier grids)",
     "columns": "ColumnNet 64-64 (Conv1d across columns, rotation x slot head), 64 envs x 128 "
-               "steps, 16 minibatches, lr 1e-3 (today's default)",
+               "steps, 16 minibatches, lr 1e-3 (ppo_adg.py's default)",
     "columns_lr3e-4": "as columns, lr 3e-4",
     "columns_g0.99": "as columns, gamma = 0.99 (the check at 0.99)",
     "default_adaptive": "as columns, gamma adaptive (the main job's settings and seed, run on to "
@@ -99,7 +100,7 @@ def table(runs):
              "evaluation within",
              "that many core-minutes; '-' where the run stopped earlier. Cost: CPU seconds per "
              "placement against",
-             f"the old default's ({BASELINE}), from the same logs.", "",
+             f"the MLP learner's ({BASELINE}), from the same logs.", "",
              "Training: lines per game of the training games (sampled actions) over the 500k "
              "placements before",
              "the same evaluation.", "",
