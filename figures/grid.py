@@ -87,6 +87,10 @@ ARM_CANDIDATES = {
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }
+# The entropy weight every SAC grid below ran with until the search on the default scale chose
+# its alpha: spelt out in each of those grids, so that their committed runs stay what they were
+# (a candidate's own --alpha comes later on the command line and wins)
+EARLIER_ALPHA = ["--alpha", "0.005"]
 # The arm's scale of issue 37 (figures/arm_scale.md: beta with the planner's median path nearest
 # 6 steps, noise 0.2 beta), spelt out so that the search's runs stay what they were once it is the
 # env's default
@@ -166,31 +170,34 @@ GRIDS = {
     "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
                          gammas=["adaptive", "0.9", "0.5"], compact=True),
     "pilot_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
-                               gammas=["adaptive", "0.7", "0.98"]),
+                               gammas=["adaptive", "0.7", "0.98"], args=EARLIER_ALPHA),
     "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
-                                 gammas=["0.98", "0.7"],
+                                 gammas=["0.98", "0.7"], args=EARLIER_ALPHA,
                                  variants={"wide": ["--env-kwargs",
                                                     '{"max_goal_distance": null}']}),
     "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
-                                 total_steps=300_000, gammas=["adaptive", "0.75", "0.99"]),
+                                 total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
+                                 args=EARLIER_ALPHA),
     # the pilot of the arm grids' rerun (issue 26): the planning learner (sac_adg.py's defaults),
     # goals anywhere, the search's evaluations; the 0.98 episodic run is the search's wsher seed 1
     # (the same command), which pilot.py borrows
     "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                     gammas=["adaptive", "0.7", "0.98"],
-                                    args=["--eval-every", "10000", "--eval-episodes", "50"]),
+                                    args=["--eval-every", "10000", "--eval-episodes", "50",
+                                          *EARLIER_ALPHA]),
     # the same on the continuing arm (sac_adg.py's defaults there include the search's best
     # continuing candidate, wsher_t200's 200-step training cut), its 5,000-step evaluations
     "pilot_planning_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                       total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
                                       args=["--eval-every", "25000", "--eval-episodes", "10",
-                                            "--eval-max-steps", "5000"]),
+                                            "--eval-max-steps", "5000", *EARLIER_ALPHA]),
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                 # 0.99: issue 25's check of the best candidate (--gammas 0.99)
                                 gammas=["0.98", "0.99"], variants=ARM_CANDIDATES,
-                                args=["--eval-every", "10000", "--eval-episodes", "50"]),
+                                args=["--eval-every", "10000", "--eval-episodes", "50",
+                                      *EARLIER_ALPHA]),
     "search_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                   # 0.9, 0.98: does a longer horizon help the continuing learner?
                                   total_steps=300_000, gammas=["0.75", "0.9", "0.98", "0.99"],
@@ -198,7 +205,8 @@ GRIDS = {
                                   # whole 5,000-step training episodes, as the search ran
                                   # (wsher_t200's own flag comes later and wins)
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
-                                        "--eval-max-steps", "5000", "--max-episode-steps", "5000"]),
+                                        "--eval-max-steps", "5000", "--max-episode-steps", "5000",
+                                        *EARLIER_ALPHA]),
     # the pilot of the arm grids on the paper's regime (issue 37): sac_adg.py's defaults (the
     # scale and learner the search chose: the search's fix_nocut, whole training episodes), one
     # seed, the search's evaluations; pilot.py borrows the settings the search ran with the same
@@ -217,12 +225,13 @@ GRIDS = {
     # for the candidates chosen there
     "search37_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                   gammas=["0.98", "0.5"], variants=ARM37_CANDIDATES,
-                                  args=["--eval-every", "25000", "--eval-episodes", "50"]),
+                                  args=["--eval-every", "25000", "--eval-episodes", "50",
+                                        *EARLIER_ALPHA]),
     "search37_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                     total_steps=300_000, gammas=["0.75", "0.9", "0.99"],
                                     variants=ARM37_CONTINUING,
                                     args=["--eval-every", "25000", "--eval-episodes", "10",
-                                          "--eval-max-steps", "5000"]),
+                                          "--eval-max-steps", "5000", *EARLIER_ALPHA]),
 }
 # copied as they are, compact or not; made_by.json: the code revision, CPU and versions of
 # each process of the run (run_folder.py)
