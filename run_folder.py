@@ -630,7 +630,9 @@ def sac_args_as_today(saved):
     today's does, on the env's 5,000-step episodes; runs made while training episodes were cut at
     200 steps, issue 25 to issue 37, state 200.) Runs made before
     issue 37 (no her_arrival_goal) made the hindsight copies that chain arrivals, on the arm's
-    earlier scale: beta 0.15, noise_std 0.03, collisions checked at q_{t+1} only."""
+    earlier scale: beta 0.15, noise_std 0.03, collisions checked at q_{t+1} only. Runs made
+    before --gradient-steps and --autotune-alpha took one gradient step per env step at the
+    constant alpha."""
     values = dict(saved)
     env_kwargs = json.loads(saved["env_kwargs"])
     arm = saved["env_id"] in ("PlanarArm-v0", "PlanarArmContinuing-v0")
@@ -644,5 +646,8 @@ def sac_args_as_today(saved):
     if "her_relabels" not in saved:
         values["her_relabels"] = 0
         env_kwargs.setdefault("observation", "joints")
+    # runs made before these flags took one gradient step per env step at the constant alpha
+    values.setdefault("gradient_steps", 1)
+    values.setdefault("autotune_alpha", False)
     values["env_kwargs"] = json.dumps(env_kwargs)
     return values

@@ -49,11 +49,27 @@ from tqdm import tqdm
 import compact  # this folder: the compact logs of long runs
 
 ROOT = Path(__file__).resolve().parents[1]
-WORKSPACE = ["--env-kwargs", '{"observation": "workspace"}']
-JOINTS = ["--env-kwargs", '{"observation": "joints"}']
+# The arm's earlier scale (beta 0.15, noise 0.03 rad, the end pose checked only), which every arm
+# grid before the default scale's search ran on, and those grids' hindsight rule (an arrival's copy
+# paired with the goal the arm was sent to): spelt out, as every value below that a default has
+# changed since, so that the committed runs stay what their grid's command makes
+EARLIER_SCALE = {"beta": 0.15, "noise_std": 0.03, "swept_check": False}
+SENT = ["--her-arrival-goal", "sent"]
+
+
+def earlier_scale(**more):
+    """--env-kwargs of the earlier scale, with more env arguments."""
+    return ["--env-kwargs", json.dumps({**more, **EARLIER_SCALE})]
+
+
+WORKSPACE = earlier_scale(observation="workspace")
+JOINTS = earlier_scale(observation="joints")
 # The learner before the search, as flags: the paper's replay (no hindsight copies), 100k rows
 PAPER_REPLAY = ["--her-relabels", "0", "--buffer-size", "100000"]
-# Candidates of the arm-learner search (issue 25), each spelt out in full against today's
+# The learner of the first pilots: the paper's replay, the joints observation, goals at most
+# 1.0 rad away (then the env's default)
+FIRST_LEARNER = [*PAPER_REPLAY, *SENT]
+# Candidates of the arm-learner search (issue 25), each spelt out in full against the
 # sac_adg.py and arm_env.py defaults (HER 4 copies, 1M rows, workspace observation), so that the
 # committed runs stay reproducible: base is the learner before the search.
 ARM_CANDIDATES = {
@@ -71,7 +87,7 @@ ARM_CANDIDATES = {
     # the same with the paper's constant alpha: is the tuned temperature needed?
     "wsher": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000"],
     # issue 25 item 5: an elbow stop below the collision-free fold (|q2| >= 1.81), an env option
-    "wsher_elbow": ["--env-kwargs", '{"observation": "workspace", "elbow_limit": 1.7}',
+    "wsher_elbow": [*earlier_scale(observation="workspace", elbow_limit=1.7),
                     "--her-relabels", "4", "--buffer-size", "1000000"],
     # continuing arm: a slower target (tau 0.001), against the critic's overestimation through
     # the chain of goals (figures/arm_probe_continuing.md: V 56.8 where the return is -0.001)
@@ -83,7 +99,7 @@ ARM_CANDIDATES = {
                   "--q-lr", "0.0003"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged;
     # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps
-    # (arm_probe_continuing.md); today's default on the continuing arm
+    # (arm_probe_continuing.md); the continuing arm's default until the default scale's search
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }
@@ -113,6 +129,8 @@ ARM37_CANDIDATES = {
     "fix_pen3": scale37(collision_penalty=3.0),
 }
 ARM37_CONTINUING = {**ARM37_CANDIDATES,
+                    # the continuing default of the time: training episodes cut at 200 steps
+                    "fix": [*scale37(), "--max-episode-steps", "200"],
                     "fix_nocut": [*scale37(), "--max-episode-steps", "5000"]}
 # continuing runs end at a collision, so the eval score counts paths until the first collision:
 # the candidates beyond fix_nocut keep its whole training episodes
@@ -170,43 +188,47 @@ GRIDS = {
     "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
                          gammas=["adaptive", "0.9", "0.5"], compact=True),
     "pilot_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
-                               gammas=["adaptive", "0.7", "0.98"], args=EARLIER_ALPHA),
+                               gammas=["adaptive", "0.7", "0.98"],
+                               args=[*FIRST_LEARNER, *EARLIER_ALPHA,
+                                     *earlier_scale(observation="joints", max_goal_distance=1.0)]),
     "pilot_arm_wide_goals": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
-                                 gammas=["0.98", "0.7"], args=EARLIER_ALPHA,
-                                 variants={"wide": ["--env-kwargs",
-                                                    '{"max_goal_distance": null}']}),
+                                 gammas=["0.98", "0.7"], args=[*FIRST_LEARNER, *EARLIER_ALPHA],
+                                 variants={"wide": earlier_scale(observation="joints",
+                                                                 max_goal_distance=None)}),
     "pilot_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                  total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
-                                 args=EARLIER_ALPHA),
-    # the pilot of the arm grids' rerun (issue 26): the planning learner (sac_adg.py's defaults),
-    # goals anywhere, the search's evaluations; the 0.98 episodic run is the search's wsher seed 1
-    # (the same command), which pilot.py borrows
+                                 args=[*FIRST_LEARNER, *EARLIER_ALPHA,
+                                       *earlier_scale(observation="joints",
+                                                      max_goal_distance=1.0)]),
+    # the pilot of the arm grids' rerun (issue 26): the planning learner (the arm-learner search's
+    # wsher), goals anywhere, the search's evaluations; the 0.98 episodic run is the search's
+    # wsher seed 1 (the same command), which pilot.py borrows
     "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                     gammas=["adaptive", "0.7", "0.98"],
                                     args=["--eval-every", "10000", "--eval-episodes", "50",
-                                          *EARLIER_ALPHA]),
-    # the same on the continuing arm (sac_adg.py's defaults there include the search's best
-    # continuing candidate, wsher_t200's 200-step training cut), its 5,000-step evaluations
+                                          *EARLIER_ALPHA, *SENT, *earlier_scale()]),
+    # the same on the continuing arm, with the search's best continuing candidate, wsher_t200's
+    # 200-step training cut, and 5,000-step evaluations
     "pilot_planning_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                       total_steps=300_000, gammas=["adaptive", "0.75", "0.99"],
                                       args=["--eval-every", "25000", "--eval-episodes", "10",
-                                            "--eval-max-steps", "5000", *EARLIER_ALPHA]),
+                                            "--eval-max-steps", "5000", *EARLIER_ALPHA, *SENT,
+                                            *earlier_scale(), "--max-episode-steps", "200"]),
     # the search for an arm learner that plans (issue 25), goals anywhere (the env's default):
     # a candidate is a set of sac_adg.py flags; figures/arm_search.py tabulates them
     "search_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                 # 0.99: issue 25's check of the best candidate (--gammas 0.99)
                                 gammas=["0.98", "0.99"], variants=ARM_CANDIDATES,
                                 args=["--eval-every", "10000", "--eval-episodes", "50",
-                                      *EARLIER_ALPHA]),
+                                      *EARLIER_ALPHA, *SENT]),
     "search_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
                                   # 0.9, 0.98: does a longer horizon help the continuing learner?
                                   total_steps=300_000, gammas=["0.75", "0.9", "0.98", "0.99"],
                                   variants=ARM_CANDIDATES,
-                                  # whole 5,000-step training episodes, as the search ran
-                                  # (wsher_t200's own flag comes later and wins)
+                                  # whole 5,000-step training episodes (the default), as the
+                                  # search ran; wsher_t200 cuts them at 200
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
-                                        "--eval-max-steps", "5000", "--max-episode-steps", "5000",
-                                        *EARLIER_ALPHA]),
+                                        "--eval-max-steps", "5000", *EARLIER_ALPHA, *SENT]),
     # the pilot of the arm grids on the paper's regime (issue 37): sac_adg.py's defaults (the
     # scale and learner the search chose: the search's fix_nocut, whole training episodes), one
     # seed, the search's evaluations; pilot.py borrows the settings the search ran with the same
@@ -326,7 +348,15 @@ def differences(run_args, planned, free=FREE):
     too (make_figures.py's reading of a task's runs), with the seed free and the budget not."""
     if set(run_args) != set(planned):
         return ["version"]
-    return [k for k in planned if k not in free and run_args[k] != planned[k]]
+    return [k for k in planned if k not in free and not same_value(k, run_args[k], planned[k])]
+
+
+def same_value(name, a, b):
+    """Whether two values of an argument are the same: --env-kwargs as the JSON objects they
+    spell (the order of their keys says nothing), every other argument as it is."""
+    if name == "env_kwargs" and isinstance(a, str) and isinstance(b, str):
+        return json.loads(a) == json.loads(b)
+    return a == b
 
 
 def run_state(run_dir, cmd):

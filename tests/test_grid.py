@@ -270,3 +270,40 @@ def test_the_collect_hint_names_the_options_given():
         "--collect")
     assert hint("tetris", "--runs-root", str(grid.ROOT / "elsewhere")) == (
         "python figures/grid.py tetris --runs-root elsewhere --collect")  # from the repository root
+
+
+# committed runs that their grid's command no longer makes, and why
+NOT_REMADE = {
+    # the earlier scale's arm grids: the grids now run the default scale and rerun every one
+    "arm_episodic": "the earlier scale", "arm_continuing": "the earlier scale",
+    # ppo_adg.py's arguments changed since (norm_adv went, the network and evaluations came)
+    "tetris_adaptive": "version", "tetris_csweep": "version",
+}
+
+
+@pytest.mark.parametrize("task", sorted(grid.GRIDS))
+def test_every_committed_run_is_what_its_grids_command_makes(task):
+    """A committed run's args.json (read as today's flags state it) matches its grid's planned
+    command: --skip-committed counts it as finished and a rerun remakes it. Each default that
+    changed since must be spelt out in the grid."""
+    folder = ROOT / "figures" / "data" / task
+    runs = sorted(d for d in folder.glob("*__s*") if (d / "args.json").exists())
+    if not runs or task in NOT_REMADE:
+        pytest.skip(f"no committed runs under {folder.name}" if not runs else NOT_REMADE[task])
+    seeds = sorted({int(d.name.rsplit("__s", 1)[1]) for d in runs})
+    plans = {run_dir.name: cmd for run_dir, cmd in grid.plan(task, seeds, None, ROOT / "runs")}
+    mismatched = {}
+    for run_dir in runs:
+        assert run_dir.name in plans, f"{run_dir.name} is not a run of {task}"
+        changed = grid.differences(grid.saved_args(run_dir), grid.planned_args(plans[run_dir.name]))
+        if changed:
+            mismatched[run_dir.name] = changed
+    assert not mismatched, mismatched
+
+
+def test_env_kwargs_compare_as_objects():
+    """Two --env-kwargs that spell one object in another key order are the same arguments."""
+    a = {"env_kwargs": '{"beta": 0.15, "observation": "joints"}', "seed": 1}
+    b = {"env_kwargs": '{"observation": "joints", "beta": 0.15}', "seed": 1}
+    assert grid.differences(a, b) == []
+    assert grid.differences(a, {**b, "env_kwargs": '{"observation": "joints"}'}) == ["env_kwargs"]
