@@ -122,7 +122,9 @@ class ArmEnv(gym.Env):
       gamma = 0.5 as well as for 0.99, while a straight line still fails (0.29 episodic success
       against the planner's 0.99): figures/arm_scale.md, whose criteria were fixed before any
       learner ran on it. The goal tolerance is beta (a Euclidean ball, as in the paper). The
-      earlier scale: `beta=0.15, noise_std=0.03, swept_check=False` (paths of 23 steps).
+      earlier scale: `beta=0.15, noise_std=0.03, swept_check=False` (the grid planner's paths: a
+      median of 26 steps episodic, 23.5 on average continuing, on the committed arm grids'
+      evaluation episodes).
     * `noise_std=0.16` rad (= 0.2 * beta). Departure from the paper, whose eps ~ N(0, 1) (a
       standard deviation of 1 rad) turns the motion into a random walk. At 0.2 * beta the noise
       causes every collision of the grid planner and costs it 62% of its continuing paths.

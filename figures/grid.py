@@ -99,17 +99,18 @@ ARM_CANDIDATES = {
                   "--q-lr", "0.0003"],
     # continuing arm: training episodes cut at 200 steps (bootstrapped), evaluations unchanged;
     # at gamma 0.98 against the replay filling with one parked arm's 5,000 steps
-    # (arm_probe_continuing.md); the continuing arm's default until the default scale's search
+    # (arm_probe_continuing.md); it was the continuing default until the search on the default
+    # scale
     "wsher_t200": [*WORKSPACE, "--her-relabels", "4", "--buffer-size", "1000000",
                    "--max-episode-steps", "200"],
 }
-# The entropy weight every SAC grid below ran with until the search on the default scale chose
-# its alpha: spelt out in each of those grids, so that their committed runs stay what they were
-# (a candidate's own --alpha comes later on the command line and wins)
+# The entropy weight every SAC grid below ran with (sac_adg.py's default when they ran): spelt
+# out in the searches' and the earlier pilots' grids, so that their committed runs stay what they
+# were (a candidate's own --alpha comes later on the command line and wins)
 EARLIER_ALPHA = ["--alpha", "0.005"]
-# The arm's scale of issue 37 (figures/arm_scale.md: beta with the planner's median path nearest
-# 6 steps, noise 0.2 beta), spelt out so that the search's runs stay what they were once it is the
-# env's default
+# The default scale (figures/arm_scale.md: beta with the planner's median path nearest 6 steps,
+# noise 0.2 beta), spelt out so that the search's runs stay what they were if the env's defaults
+# change
 SCALE37 = {"observation": "workspace", "beta": 0.8, "noise_std": 0.16}
 
 
@@ -118,10 +119,10 @@ def scale37(**more):
     return ["--env-kwargs", json.dumps({**SCALE37, **more})]
 
 
-# Candidates of the learner search on that scale (issue 37, figures/arm_search37.md): today's
-# learner with the hindsight fix, and the open values that set the entropy horizon (alpha) and
-# the price of a collision (the penalty); on the continuing arm also whole 5,000-step training
-# episodes, the 200-step cut's ablation
+# Candidates of the learner search on that scale (figures/arm_search37.md): the first search's
+# wsher on this scale with the hindsight fix, and the open values that set the entropy horizon
+# (alpha) and the price of a collision (the penalty); on the continuing arm also whole 5,000-step
+# training episodes, the 200-step cut's ablation
 ARM37_CANDIDATES = {
     "fix": scale37(),
     "fix_a001": [*scale37(), "--alpha", "0.001"],
@@ -129,7 +130,8 @@ ARM37_CANDIDATES = {
     "fix_pen3": scale37(collision_penalty=3.0),
 }
 ARM37_CONTINUING = {**ARM37_CANDIDATES,
-                    # the continuing default of the time: training episodes cut at 200 steps
+                    # the continuing default until this search: training episodes cut at 200
+                    # steps
                     "fix": [*scale37(), "--max-episode-steps", "200"],
                     "fix_nocut": [*scale37(), "--max-episode-steps", "5000"]}
 # continuing runs end at a collision, so the eval score counts paths until the first collision:
@@ -147,11 +149,12 @@ ARM37_CONTINUING.update({
 # its episodic runs (the training cut acts on the continuing arm only)
 ARM37_CANDIDATES["fix_a0015"] = [*scale37(), "--alpha", "0.015"]
 # the MLP learner of the Tetris grids made before the learner search (their args.json: 16 envs,
-# 4 minibatches, a 128,128 tanh MLP), spelt out: ppo_adg.py's defaults are the column network now
+# 4 minibatches, a 128,128 tanh MLP), spelt out: ppo_adg.py's default is the column network
 MLP_LEARNER = ["--net", "mlp", "--hidden", "128,128", "--num-envs", "16", "--num-minibatches", "4"]
-# Per-run budgets chosen by the pilot (figures/pilot.md): the arm tasks where every started pilot
-# run was flat, Tetris (never flat within its 10M pilot) what the 25 core-hour cap on the three
-# grids left.
+# Per-run budgets chosen by the pilots (figures/pilot.md, docs/experiments.md): the episodic arm
+# 75k, where every started pilot run is flat; the continuing arm 300k, the pilot's length (gamma
+# 0.99 is not flat within it); Tetris 9M (never flat within its 10M pilot), what the first grids'
+# core-hour cap allowed.
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=9_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
@@ -183,7 +186,7 @@ GRIDS = {
                           variants={f"c{c}": ["--c", c]
                                     for c in ("0.001", "0.003", "0.01", "0.03")}),
     # the pilot that chooses each grid's budget (one seed: adaptive, the best and the worst fixed
-    # gamma of the committed tables, with evaluations along the way), and the episodic arm with
+    # gamma of the earlier grid, with evaluations along the way), and the episodic arm with
     # goals anywhere
     "pilot_tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=30_000_000,
                          gammas=["adaptive", "0.9", "0.5"], compact=True),
@@ -201,8 +204,8 @@ GRIDS = {
                                        *earlier_scale(observation="joints",
                                                       max_goal_distance=1.0)]),
     # the pilot of the arm grids' rerun (issue 26): the planning learner (the arm-learner search's
-    # wsher), goals anywhere, the search's evaluations; the 0.98 episodic run is the search's
-    # wsher seed 1 (the same command), which pilot.py borrows
+    # wsher, on the earlier scale), goals anywhere, the search's evaluations; the 0.98 episodic
+    # run is the search's wsher seed 1 (the same command), which pilot.py borrows
     "pilot_planning_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                     gammas=["adaptive", "0.7", "0.98"],
                                     args=["--eval-every", "10000", "--eval-episodes", "50",
