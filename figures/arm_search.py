@@ -137,9 +137,9 @@ def took_off(evals, floor):
 
 def candidate_flags(task, candidate):
     """The candidate's flags as a shell would take them, with the task's own training flags
-    (the continuing search's --max-episode-steps 5000) where the candidate does not set them."""
+    (the search grids' alpha and arrival rule) where the candidate does not set them."""
     if candidate == DEFAULT:
-        return "nothing: today's defaults (the planning pilot's run)"
+        return "nothing: the defaults of the time (the planning pilot's run)"
     flags = list(grid.ARM_CANDIDATES[candidate])
     task_args = grid.GRIDS[task].get("args", [])
     for name, value in zip(task_args[::2], task_args[1::2]):
@@ -303,10 +303,10 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=HERE, help="where the table and figure go")
     options = parser.parse_args(argv)
     data = {}
-    lines = ["# The arm-learner search (issue 25)", "",
+    lines = ["# The arm-learner search on the earlier scale", "",
              "Made by `python figures/arm_search.py` from `figures/data/search_arm_*` and the "
              "planning pilots' fixed-γ runs at the search's γ (`figures/data/pilot_planning_*`, "
-             "candidate `default`: today's defaults, which are the search's best candidate). "
+             "candidate `default`: sac_adg.py's defaults of the time, the search's best candidate). "
              "Scores are the mean over one evaluation's greedy episodes; the reference rows play "
              "the same episodes (figures/references.py). At 15 and 60 core-min: the last "
              "evaluation by then (– where the run stopped short of it; a run that finished its "

@@ -16,9 +16,9 @@ The goals of issue 37 (item 3), fixed before the search ran, checked per candida
 * every seed takes off (arm_search.took_off) in the first third of its budget;
 (A `_nocut` candidate, whole training episodes on the continuing arm, shares the episodic runs of
 the candidate without the suffix: the cut never acted on the episodic arm.)
-* within 60 core-minutes of training per run, at most 1.5x today's cost per env step (today's
-  learner: the issue 25 search's runs of today's defaults, wsher (episodic) and wsher_t200
-  (continuing) at gamma 0.98, on the same kind of machine).
+* within 60 core-minutes of training per run, at most 1.5x the earlier learner's cost per env
+  step (the earlier search's runs of its chosen learner, the defaults when this search began:
+  wsher (episodic) and wsher_t200 (continuing) at gamma 0.98, on the same kind of machine).
 """
 import argparse
 from pathlib import Path
@@ -37,7 +37,7 @@ from logs import reference_scores  # noqa: E402
 HERE = Path(__file__).resolve().parent
 TASKS = {"search37_arm_episodic": ("goal_reached", "success ratio (greedy)", "episodic arm"),
          "search37_arm_continuing": ("paths", "paths per episode (greedy)", "continuing arm")}
-# today's learner on the earlier scale: its runs' CPU per env step is 1x
+# the earlier learner on the earlier scale: its runs' CPU per env step is 1x
 TODAY = {"search37_arm_episodic": ("search_arm_episodic", ("wsher", "0.98")),
          "search37_arm_continuing": ("search_arm_continuing", ("wsher_t200", "0.98"))}
 MARKS = (15, 60)
@@ -57,7 +57,7 @@ def band_share(score, floor, ceiling):
 
 
 def today_cost(data, task):
-    """Training CPU seconds per env step of today's learner's runs on the earlier scale."""
+    """Training CPU seconds per env step of the earlier learner's runs on the earlier scale."""
     folder, key = TODAY[task]
     runs = arm_search.load(data / folder, TASKS[task][0]).get(key, {})
     costs = [arm_search.cost_per_step(evals) for evals in runs.values()]
@@ -72,7 +72,7 @@ def run_rows(task, runs, refs, finished, base_cost):
     lines = [f"### {TASKS[task][2]} ({TASKS[task][1]})", "",
              "| candidate | γ | seed | at 15 core-min | at 60 core-min | last (steps, core-min) "
              "| eval score | share of the floor-to-ceiling band | took off (step, core-min) "
-             "| CPU per step vs today's |",
+             "| CPU per step vs the earlier learner's |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     numbers = {}
     order = list(grid.GRIDS[task]["variants"])
@@ -182,12 +182,12 @@ def goals(numbers):
                 n["score"] > n["floor"] for n in at_05)
         every = [*cont.values(), *epi.values()]
         row["every seed took off in its first third"] = None
-        row["≤ 60 core-min, ≤ 1.5× today's cost per step"] = None
+        row["≤ 60 core-min, ≤ 1.5× the earlier learner's cost per step"] = None
         if every:
             row["every seed took off in its first third"] = all(n["took_off_early"]
                                                                  for n in every)
             costs = [n["cost"] for n in every if n["cost"] is not None]
-            row["≤ 60 core-min, ≤ 1.5× today's cost per step"] = (
+            row["≤ 60 core-min, ≤ 1.5× the earlier learner's cost per step"] = (
                 all(n["minutes"] <= MAX_MINUTES for n in every)
                 and bool(costs) and max(costs) <= MAX_COST)
         table[candidate] = row
@@ -283,17 +283,18 @@ def main(argv=None):
     parser.add_argument("--data", type=Path, default=HERE / "data", help="the committed logs")
     parser.add_argument("--out", type=Path, default=HERE, help="where the table and figure go")
     options = parser.parse_args(argv)
-    lines = ["# The learner search on the issue 37 scale", "",
+    lines = ["# The learner search on the default scale", "",
              "Made by `python figures/arm_search37.py` from `figures/data/search37_arm_*` "
              "(the goals and the reading are in its docstring; the candidates' flags in "
              "`figures/grid.py`, ARM37_CANDIDATES). The reference rows play the same "
              "evaluation episodes (figures/references.py). \"running\": the run had not "
              "finished its budget when its logs were collected. At 15 or 60 core-min: the "
              "last evaluation by then (a run that finished its budget sooner: its last). "
-             "CPU per step vs today's: "
-             "whole runs against the issue 25 search's runs of today's learner, which ran "
+             "CPU per step vs the earlier learner's: "
+             "whole runs against the earlier search's runs of its chosen learner (wsher "
+             "episodic, wsher_t200 continuing, γ = 0.98, the earlier scale), which ran "
              "under other loads and on another machine of the same kind (side by side, "
-             "4,000-step processes, the new scale with the fix took 1.11× the CPU of today's "
+             "4,000-step processes, the new scale with the fix took 1.11× the CPU of that "
              "learner on the earlier scale: docs/agents.md).", "",
              "![The search's curves](fig_arm_search37.png)", ""]
     data = {}

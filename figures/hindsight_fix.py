@@ -58,10 +58,10 @@ def main(argv=None):
     options = parser.parse_args(argv)
     before_probe = probe_rows(HERE / "arm_probe_continuing.md")
     after_probe = probe_rows(HERE / "hindsight_fix_probe.md")
-    lines = ["# The hindsight-copy fix alone (issue 37)", "",
+    lines = ["# The hindsight-copy fix alone", "",
              "Made by `python figures/hindsight_fix.py` (the sources are in its docstring). "
-             "Continuing arm, gamma = 0.98, the earlier scale (beta 0.15), today's learner "
-             "then (hindsight copies, workspace observation, 200-step training episodes); "
+             "Continuing arm, gamma = 0.98, the earlier scale (beta 0.15), the learner of "
+             "the time (hindsight copies, workspace observation, 200-step training episodes); "
              "the only change is the copies. Score: paths per 5,000-step greedy episode, mean "
              f"of the evaluations in the last 20% of {BUDGET:,} steps. V against the "
              "discounted return: the probe's mean V_psi1 over 20,000 steps of the sampled "

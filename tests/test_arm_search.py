@@ -68,10 +68,12 @@ def test_a_run_whose_noise_crosses_the_floor_has_not_taken_off():
 
 def test_flags_read_as_a_shell_takes_them_with_the_grids_training_flags(tmp_path):
     flags = arm_search.candidate_flags("search_arm_continuing", "wsher")
-    assert flags.startswith("--env-kwargs '{\"observation\": \"workspace\"}'")
-    assert flags.endswith("--max-episode-steps 5000") and "--eval" not in flags
+    assert flags.startswith("--env-kwargs '{\"observation\": \"workspace\", \"beta\": 0.15,")
+    assert flags.endswith("--alpha 0.005 --her-arrival-goal sent") and "--eval" not in flags
     assert arm_search.candidate_flags("search_arm_continuing", "wsher_t200").count("--max-episode-steps") == 1
-    assert "--max-episode-steps" not in arm_search.candidate_flags("search_arm_episodic", "wsher")
+    # whole training episodes, the default, need no flag
+    assert "--max-episode-steps" not in arm_search.candidate_flags("search_arm_continuing", "wsher")
+    assert arm_search.candidate_flags("search_arm_episodic", "wsher").count("--alpha") == 1
     # the planning pilot's fixed-gamma runs at the search's gammas join as candidate "default"
     pilot = tmp_path / "pilot_planning_continuing"
     fake_run(pilot / "PlanarArmContinuing-v0__fixed0.75__s1", [0, 1], 60)
