@@ -1388,3 +1388,12 @@ def test_the_tetris_search_figure_reads_at_page_width_with_its_legend_off_the_cu
     assert not left.get_legend().get_window_extent(renderer).overlaps(
         left.get_window_extent(renderer))
     assert (tmp_path / "fig_tetris_search.png").stat().st_size > 1000
+
+
+def test_the_committed_logs_stay_under_50_mb():
+    """Every file git tracks under figures/data/ together (its bytes, as a clone holds them)."""
+    import subprocess
+    tracked = subprocess.run(["git", "ls-files", "-z", "figures/data"], cwd=ROOT, check=True,
+                             capture_output=True, text=True).stdout.split("\0")
+    total = sum((ROOT / name).stat().st_size for name in tracked if name)
+    assert len(tracked) > 100 and total < 50e6, total
