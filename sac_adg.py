@@ -54,7 +54,8 @@ class Args:
                       check=check_sizes)
     policy_lr: float = arg(3e-4, "Adam learning rate of the policy", positive=True)
     q_lr: float = arg(1e-3, "Adam learning rate of the V and Q nets", positive=True)
-    alpha: float = arg(0.005, "entropy weight (a constant, as in the paper)", at_least=0)
+    # the paper gives Eq. 19's constant alpha no value: 0.015, the arm search's (docs/agents.md)
+    alpha: float = arg(0.015, "entropy weight (a constant, as in the paper's Eq. 19)", at_least=0)
     autotune_alpha: bool = arg(False, "tune alpha toward an entropy of -dim(A) (Haarnoja et al. "
                                       "2019; not in the paper), starting from --alpha")
     gradient_steps: int = arg(1, "gradient steps per env step after learning starts",

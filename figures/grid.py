@@ -233,9 +233,10 @@ GRIDS = {
                                   args=["--eval-every", "25000", "--eval-episodes", "10",
                                         "--eval-max-steps", "5000", *EARLIER_ALPHA, *SENT]),
     # the pilot of the arm grids on the paper's regime (issue 37): sac_adg.py's defaults (the
-    # scale and learner the search chose: the search's fix_nocut, whole training episodes), one
-    # seed, the search's evaluations; pilot.py borrows the settings the search ran with the same
-    # learner (episodic 0.98 and 0.5, continuing 0.75, 0.9 and 0.99: seed 1 of fix / fix_nocut)
+    # scale and learner the search chose: its fix_a0015 / fix_nocut_a0015, the constant alpha
+    # 0.015 and whole training episodes), one seed, the search's evaluations; pilot.py borrows
+    # the settings the search ran with the same learner (episodic 0.98 and 0.5, continuing 0.75
+    # and 0.99: seed 1 of fix_a0015 / fix_nocut_a0015)
     "pilot37_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=300_000,
                                  gammas=["adaptive", "0.5", "0.8", "0.98"],
                                  args=["--eval-every", "25000", "--eval-episodes", "50"]),
@@ -244,6 +245,20 @@ GRIDS = {
                                    gammas=["adaptive", "increasing", "0.5", "0.75", "0.9", "0.99"],
                                    args=["--eval-every", "25000", "--eval-episodes", "10",
                                          "--eval-max-steps", "5000"]),
+    # the same pilot with the learner before the search's alpha candidates (alpha 0.005, the
+    # search's fix / fix_nocut), which pilot.py borrows for episodic 0.98 and 0.5 and
+    # continuing 0.75, 0.9 and 0.99
+    "pilot37_a0005_arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0",
+                                       total_steps=300_000,
+                                       gammas=["adaptive", "0.5", "0.8", "0.98"],
+                                       args=["--eval-every", "25000", "--eval-episodes", "50",
+                                             *EARLIER_ALPHA]),
+    "pilot37_a0005_arm_continuing": dict(agent="sac_adg.py", env="PlanarArmContinuing-v0",
+                                         total_steps=300_000,
+                                         gammas=["adaptive", "increasing", "0.5", "0.75", "0.9",
+                                                 "0.99"],
+                                         args=["--eval-every", "25000", "--eval-episodes", "10",
+                                               "--eval-max-steps", "5000", *EARLIER_ALPHA]),
     # the learner search on the issue 37 scale (figures/arm_search37.py tabulates it): main
     # settings 0.98 (episodic) and 0.75 (continuing) for every candidate; 0.5 (episodic), 0.9 and
     # 0.99 (continuing: the grid's high settings, which price a collision's lost future the most)

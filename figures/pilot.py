@@ -50,33 +50,51 @@ PILOTS = {
                                 "success ratio", 50_000),
     "pilot_planning_continuing": ("arm_continuing", "Continuing arm, planning learner, goals "
                                   "anywhere, paths per 5,000-step episode", 50_000),
-    # the arm on the paper's regime (issue 37: beta 0.8, the search's learner)
-    "pilot37_arm_episodic": ("arm_episodic", "Episodic arm, beta 0.8, success ratio", 50_000),
-    "pilot37_arm_continuing": ("arm_continuing", "Continuing arm, beta 0.8, paths per 5,000-step "
-                               "episode", 50_000),
+    # the arm on the paper's regime (issue 37: beta 0.8), with the search's learner before its
+    # alpha candidates (alpha 0.005), then with the learner it chose (alpha 0.015)
+    "pilot37_a0005_arm_episodic": ("arm_episodic", "Episodic arm, beta 0.8, alpha 0.005, "
+                                   "success ratio", 50_000),
+    "pilot37_a0005_arm_continuing": ("arm_continuing", "Continuing arm, beta 0.8, alpha 0.005, "
+                                     "paths per 5,000-step episode", 50_000),
+    "pilot37_arm_episodic": ("arm_episodic", "Episodic arm, beta 0.8, alpha 0.015 (the default), "
+                             "success ratio", 50_000),
+    "pilot37_arm_continuing": ("arm_continuing", "Continuing arm, beta 0.8, alpha 0.015 (the "
+                               "default), paths per 5,000-step episode", 50_000),
 }
 GRID_OF = {"pilot_tetris": "tetris", "pilot_arm_episodic": "arm_episodic",
            "pilot_arm_wide_goals": "arm_episodic", "pilot_arm_continuing": "arm_continuing",
            "pilot_planning_episodic": "arm_episodic", "pilot_planning_continuing": "arm_continuing",
+           "pilot37_a0005_arm_episodic": "arm_episodic",
+           "pilot37_a0005_arm_continuing": "arm_continuing",
            "pilot37_arm_episodic": "arm_episodic", "pilot37_arm_continuing": "arm_continuing"}
 # a pilot's setting run by the same command elsewhere (one of the search's runs): read from there
 BORROWED = {"pilot_planning_episodic": {
     "fixed0.98": "search_arm_episodic/PlanarArm-v0__fixed0.98__wsher__s1"},
-    # the issue 37 search's runs of the learner that became the default (fix on the episodic arm,
-    # fix_nocut on the continuing), the scale spelt out in their commands
-    "pilot37_arm_episodic": {
+    # the issue 37 search's runs of the same learners (alpha 0.005: fix on the episodic arm,
+    # fix_nocut on the continuing; alpha 0.015, the default: fix_a0015, fix_nocut_a0015), the
+    # scale and alpha spelt out in their commands
+    "pilot37_a0005_arm_episodic": {
         "fixed0.98": "search37_arm_episodic/PlanarArm-v0__fixed0.98__fix__s1",
         "fixed0.5": "search37_arm_episodic/PlanarArm-v0__fixed0.5__fix__s1"},
-    "pilot37_arm_continuing": {
+    "pilot37_a0005_arm_continuing": {
         f"fixed{gamma}": ("search37_arm_continuing/"
                           f"PlanarArmContinuing-v0__fixed{gamma}__fix_nocut__s1")
-        for gamma in ("0.75", "0.9", "0.99")}}
+        for gamma in ("0.75", "0.9", "0.99")},
+    "pilot37_arm_episodic": {
+        "fixed0.98": "search37_arm_episodic/PlanarArm-v0__fixed0.98__fix_a0015__s1",
+        "fixed0.5": "search37_arm_episodic/PlanarArm-v0__fixed0.5__fix_a0015__s1"},
+    "pilot37_arm_continuing": {
+        f"fixed{gamma}": ("search37_arm_continuing/"
+                          f"PlanarArmContinuing-v0__fixed{gamma}__fix_nocut_a0015__s1")
+        for gamma in ("0.75", "0.99")}}
 # a grid's budget row comes from its newest pilot with runs: the planning pilots replace the earlier
 NEWER = {"pilot_arm_episodic": "pilot_planning_episodic",
          "pilot_arm_wide_goals": "pilot_planning_episodic",
          "pilot_arm_continuing": "pilot_planning_continuing",
-         "pilot_planning_episodic": "pilot37_arm_episodic",
-         "pilot_planning_continuing": "pilot37_arm_continuing"}
+         "pilot_planning_episodic": "pilot37_a0005_arm_episodic",
+         "pilot_planning_continuing": "pilot37_a0005_arm_continuing",
+         "pilot37_a0005_arm_episodic": "pilot37_arm_episodic",
+         "pilot37_a0005_arm_continuing": "pilot37_arm_continuing"}
 SEEDS = 5  # the grids' seeds
 # the budgets checked, in units of the earlier grid's
 MULTIPLES = (1, 1.5, 2, 2.5, 3, 4, 5, 6, 7.5, 10)

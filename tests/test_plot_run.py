@@ -20,7 +20,7 @@ import sac_adg  # noqa: E402
 DATA = ROOT / "figures" / "data"
 TETRIS = DATA / "tetris" / "Tetris-v0__adaptive__s1"  # compact: train.csv, updates.csv.gz
 EPISODIC = DATA / "search37_arm_episodic" / "PlanarArm-v0__fixed0.98__fix__s1"  # references too
-CONTINUING = DATA / "pilot37_arm_continuing" / "PlanarArmContinuing-v0__increasing__s1"
+CONTINUING = DATA / "pilot37_a0005_arm_continuing" / "PlanarArmContinuing-v0__increasing__s1"
 
 
 def assert_drawn(path):

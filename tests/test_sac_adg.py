@@ -780,7 +780,7 @@ def test_fixed_099_reaches_half_the_continuing_goal(tmp_path):
     steps (the mean of its evaluations in the last 20%: 125k and 150k, 10 whole episodes each)
     reaches half of issue 37's goal, 12.5% of the grid planner's paths on the same evaluation
     episodes (the planner's committed row, figures/references.py; the issue 37 search's run of
-    this command scored 44.6 there, the planner 252.4)."""
+    this command, fix_nocut_a0015, scored 49.2 there, the planner 252.4)."""
     planner_log = (ROOT / "figures" / "data" / "search37_arm_continuing" / "references"
                    / "grid_planner__s1.csv")
     planner = np.mean([int(r["paths"]) for r in rows(planner_log)])
