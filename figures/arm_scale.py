@@ -1,4 +1,4 @@
-"""The arm's scale (step size beta, noise) chosen by the reference controllers alone (issue 37).
+"""The arm's scale (step size beta, noise) chosen by the reference controllers alone.
 
     python figures/arm_scale.py --out figures/data/arm_scale/all     # writes all.json and all.md
     python figures/arm_scale.py --betas 0.5 0.6 --continuing-episodes 2 --out /tmp/scale
@@ -200,7 +200,7 @@ def choose(rows):
 
 
 def table(rows, chosen, command, episodic_episodes, continuing_episodes):
-    lines = [f"# The arm's scale (issue 37)", "",
+    lines = ["# The arm's scale: the step size beta and the noise, chosen by the reference controllers", "",
              f"Made by `{command}`: the criteria are in its docstring and in docs/envs.md, "
              f"written before any learner ran on a new scale. Noise std = {NOISE_IN_BETAS} beta; "
              f"the paper's goals (anywhere, at least 4 beta away); the swept collision check. "

@@ -1,4 +1,4 @@
-"""The learner search on the arm's issue 37 scale: its table, its goals and its curves.
+"""The learner search on the arm's default scale (beta = 0.8): its table, its goals and its curves.
 
     python figures/arm_search37.py [--data figures/data] [--out figures]
 
@@ -9,7 +9,7 @@ controllers' rows on the same evaluation episodes (figures/references.py). Write
 success ratio (episodic) or paths per 5,000-step episode (continuing); its eval score is the mean
 of its evaluations in the last 20% of its steps; core-minutes are evals.csv's train_cpu_s.
 
-The goals of issue 37 (item 3), fixed before the search ran, checked per candidate:
+The goals, fixed before the search ran, checked per candidate:
 * continuing: the best fixed gamma's eval score >= 25% of the planner's on the same episodes,
   and gamma = 0.75 at least 10x the straight line on both seeds;
 * episodic: the best >= 0.85 success, and gamma = 0.5 above the straight line;
@@ -272,7 +272,7 @@ def figure(data, out):
                       frameon=False)
         else:
             ax.text(0.5, 0.5, "no runs yet", ha="center", transform=ax.transAxes)
-    fig.suptitle("Learner search on the issue 37 scale: greedy evaluations against training CPU "
+    fig.suptitle("Learner search on the default scale (β = 0.8): greedy evaluations against training CPU "
                  "(line style: seed)", fontsize=11)
     fig.savefig(out, dpi=110)
     plt.close(fig)

@@ -28,7 +28,7 @@ names do not matter) and writes:
 - pilot.md, fig_pilot.png: the pilot that chose the grids' budgets (figures/pilot.py);
 - arm_search.md, fig_arm_search.png: the arm-learner search (figures/arm_search.py);
 - hindsight_fix.md: the hindsight-copy fix alone (figures/hindsight_fix.py);
-- arm_scale.md: the arm's scale of issue 37, from its measured rows (figures/arm_scale.py);
+- arm_scale.md: the arm's default scale (beta, noise), from its measured rows (figures/arm_scale.py);
 - arm_search37.md, fig_arm_search37.png: the learner search on that scale
   (figures/arm_search37.py).
 A task with no runs is skipped with a note. DATA other than figures/data needs --out, so that the
@@ -53,7 +53,7 @@ import numpy as np
 import pilot  # this folder, as the imports below: the pilot's table and figure
 import tetris_search  # the Tetris learner search's table and figure
 import arm_search  # the arm-learner search's table and figure
-import arm_scale  # the arm's scale of issue 37
+import arm_scale  # the arm's default scale (beta, noise)
 import arm_search37  # the learner search on that scale
 import hindsight_fix  # the hindsight-copy fix alone
 from claims import claim_rows, claims_brief, claims_table
@@ -253,7 +253,7 @@ def main(argv=None):
     tetris_search.main(["--data", str(data / "tetris_search"), "--out", str(out)])
     pilot.main(["--data", str(data), "--out", str(out)])
     arm_search.main(["--data", str(data), "--out", str(out)])
-    # issue 37's tables, where their logs are
+    # the scale's and the learner search's tables, where their logs are
     if (data / "hindsight_fix").is_dir() and (data / "search_arm_continuing").is_dir():
         hindsight_fix.main(["--data", str(data), "--out", str(out)])
     scale_rows = sorted(str(p) for p in (data / "arm_scale").glob("*.json"))
