@@ -32,7 +32,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import grid  # noqa: E402  (this folder, as the imports below: the grids' chosen budgets)
-from logs import non_training_share, read_csv, run_evals, run_setting  # noqa: E402
+from logs import (EVAL_MEASURE, REFERENCES, non_training_share, read_csv,  # noqa: E402
+                  reference_scores, run_evals, run_setting)
 from plots import color  # noqa: E402
 from stats import STARTED  # noqa: E402  (a run has started to learn at 5% of the best)
 from tasks import label  # noqa: E402
@@ -252,7 +253,19 @@ def grid_samples_wide():
                for arg in sum(grid.GRIDS["arm_episodic"].get("variants", {}).values(), []))
 
 
-def pilot_table(pilot, runs, earlier):
+def pilot_references(folder, task):
+    """{label: seed 1's score} of the arm's reference controllers on the pilot's evaluation
+    episodes (figures/references.py writes them under <pilot folder>/references/); {} if none."""
+    if task not in ("arm_episodic", "arm_continuing"):
+        return {}
+    scores = reference_scores(folder, EVAL_MEASURE[task])
+    return {REFERENCES[controller]: by_seed[1] for controller, by_seed in scores.items()
+            if 1 in by_seed}
+
+
+def pilot_table(pilot, runs, earlier, references=None):
+    """A pilot's S(B) and rise(B) per run; `references` ({label: score}) adds a row per
+    reference controller, its score in every column (it does not train)."""
     task, title, _ = PILOTS[pilot]
     ran = max(r[5] for r in runs)
     shares = [r[6] for r in runs if r[6] is not None]
@@ -279,6 +292,9 @@ def pilot_table(pilot, runs, earlier):
                 else budget_label(flats[-1]) if flats[-1] else "not within the run")
         lines.append(f"| {name} | {' | '.join(cells)} | {budget_label(reached)} | {flat} | "
                      f"{cost * earlier / 60:.1f} |")
+    for name, reference in (references or {}).items():
+        cells = [f"{reference:.3g}"] * len(budgets)
+        lines.append(f"| {name} | {' | '.join(cells)} | – | – | – |")
     together = pilot_flat(runs, earlier)
     verdict = (f"Every started run flat from **{budget_label(together)}** or earlier." if together
                else "Not every started run is flat within the pilot.")
@@ -289,8 +305,9 @@ def pilot_table(pilot, runs, earlier):
     return "\n".join(lines + ["", verdict]) + "\n"
 
 
-def pilot_figure(pilots, out):
-    """A panel per pilot: each evaluation thin, S(B) bold, the earlier budget and 3x marked; each
+def pilot_figure(pilots, out, references=None):
+    """A panel per pilot: each evaluation thin, S(B) bold, the earlier budget and 3x marked, the
+    reference controllers' scores ({pilot: {label: score}}) as horizontal lines; each
     panel's legend below it (inside, it sat on the curves), its title wrapped to its width. Sized
     to read at page width."""
     cols = min(2, len(pilots))
@@ -308,6 +325,9 @@ def pilot_figure(pilots, out):
             ax.plot(steps, [score(steps, means, b) for b in steps], color=c, lw=2, label=name)
         for m in (1, 3):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
+        for name, reference in (references or {}).get(pilot, {}).items():
+            floor = name.startswith("straight")
+            ax.axhline(reference, color="black", ls=":" if floor else "--", lw=1, label=name)
         ax.xaxis.set_major_formatter(
             matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
         # one line cut "paths per 5,000-step episode" off at the figure's edge
@@ -343,11 +363,14 @@ def main(argv=None):
              f"S(B): the mean of a run's evaluations in the last {WINDOW:.0%} of B. Flat at B: "
              f"rise(B) = (S(B) − S(0.8 B)) / S(B) < {FLAT:.0%}; flat from B: at B and at the "
              "next budget checked. "
-             "CPU-minutes: training only, from evals.csv's train_cpu_s.", ""]
-    parts += [pilot_table(p, runs, PILOTS[p][2]) for p, runs in pilots.items()]
+             "CPU-minutes: training only, from evals.csv's train_cpu_s. Where a pilot has them, "
+             "the arm's reference controllers (figures/references.py) play the same evaluation "
+             "episodes: the straight line (the floor) and the grid planner (the ceiling).", ""]
+    references = {p: pilot_references(args.data / p, PILOTS[p][0]) for p in pilots}
+    parts += [pilot_table(p, runs, PILOTS[p][2], references[p]) for p, runs in pilots.items()]
     parts += [budget_table(pilots)]
     (args.out / "pilot.md").write_text("\n".join(parts))
-    pilot_figure(pilots, args.out)
+    pilot_figure(pilots, args.out, references)
     print(f"pilot: {sum(map(len, pilots.values()))} runs -> pilot.md, fig_pilot.png")
 
 

@@ -481,6 +481,18 @@ def test_pilot_flatness_and_its_table(tmp_path):
     assert f"| arm_continuing | {runs} | `pilot_arm_continuing`: γ = 0.75 " in table
     assert f" | {pilot.budget_label(flat)} | {runs * flat / 200 / 3600:.1f} |" in table
     assert (tmp_path / "fig_pilot.png").stat().st_size > 1000
+    assert "| straight line" not in table  # no reference logs, no reference rows
+    # the reference controllers' rows on the pilot's episodes: seed 1's mean, at every budget
+    references = tmp_path / "pilot_arm_continuing" / "references"
+    references.mkdir()
+    write_csv(references / "grid_planner__s1.csv", ["episode", "paths"],
+              [{"episode": 0, "paths": 250}, {"episode": 1, "paths": 260}])
+    write_csv(references / "grid_planner__s2.csv", ["episode", "paths"], [{"episode": 0, "paths": 1}])
+    pilot.main(["--data", str(tmp_path), "--out", str(tmp_path)])
+    table = (tmp_path / "pilot.md").read_text()
+    budgets_shown = table.split("| γ = 0.75 | ")[1].split("\n")[0].count("(")
+    assert "| grid planner (ceiling, no learning) | " + " | ".join(["255"] * budgets_shown) in table
+    assert "| straight line" not in table
     # a planning pilot's borrowed run (the search's, same command) is read from its own folder,
     # and the grid's budget row is the newer pilot's
     borrowed = tmp_path / pilot.BORROWED["pilot_planning_episodic"]["fixed0.98"]
