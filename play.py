@@ -1,6 +1,7 @@
 """Watch a trained agent play: a run folder or its checkpoint.pt, from ppo_adg.py or sac_adg.py,
 or one of the policies committed in trained/.
 
+    python play.py --trained tetris                      # a trained Tetris game in the terminal
     python play.py --trained arm                         # trained arm episodes, in seconds:
     python play.py --trained arm-continuing              # play.png, play.gif in runs/play/NAME/
     python play.py runs/Tetris-v0__adaptive__s1          # your run: one greedy game as ANSI text
@@ -26,7 +27,7 @@ import torch
 
 ROOT = os.path.dirname(os.path.abspath(__file__))
 # the policies committed in trained/ (trained/README.md names the run each came from)
-TRAINED = {"arm": "arm_episodic.pt", "arm-continuing": "arm_continuing.pt"}
+TRAINED = {"tetris": "tetris.pt", "arm": "arm_episodic.pt", "arm-continuing": "arm_continuing.pt"}
 # what a policy file keeps of a checkpoint: enough to play it and to name the run it came from
 POLICY_KEYS = ("agent", "args", "actor")
 
@@ -176,7 +177,7 @@ def main(argv=None):
                         help="a run folder, its checkpoint.pt, or a policy file")
     parser.add_argument("--trained", choices=sorted(TRAINED),
                         help="play a policy committed in trained/ (no training needed): "
-                             "arm (episodic), arm-continuing")
+                             "tetris, arm (episodic), arm-continuing")
     parser.add_argument("--seed", type=int, default=10_000,
                         help="seed of the game's pieces / the first episode "
                              "(apart from the training seeds)")

@@ -1,5 +1,6 @@
 """Tests of play.py: it plays a checkpoint of either agent (a run folder or its checkpoint.pt) and
 turns anything else into one error line and exit status 2."""
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -117,7 +118,9 @@ def test_the_trained_policies_are_small_and_name_their_committed_runs(name):
     assert policy["args"]["gamma"] == "adaptive" and "made_by" in policy
     logs = ROOT / "figures" / "data" / Path(policy["run"]).relative_to("runs/grid")
     assert (logs / "final.json").exists() and (logs / "evals.csv").exists()
-    assert policy["reached"]["global_step"] == policy["args"]["total_steps"]
+    final = json.loads((logs / "final.json").read_text())
+    # finished: PPO ends at the first whole update past --total-steps
+    assert policy["reached"]["global_step"] == final["total_steps"] >= policy["args"]["total_steps"]
     row = [line for line in (ROOT / "trained" / "README.md").read_text().splitlines()
            if line.startswith(f"| `{name}` |")]
     assert len(row) == 1 and str(logs.relative_to(ROOT)) in row[0] and path.name in row[0]
@@ -131,6 +134,17 @@ def test_a_trained_arm_policy_plays_without_training(tmp_path):
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "runs" / "play" / "arm" / "play.png").stat().st_size > 1000
     assert "wrote runs/play/arm/play.png" in p.stdout
+
+
+def test_the_trained_tetris_policy_plays_a_game_without_training(tmp_path):
+    """python play.py --trained tetris, as a new user runs it: one greedy game drawn in the
+    terminal, ending with its placements, return and lines; it writes nothing."""
+    p = subprocess.run([sys.executable, str(ROOT / "play.py"), "--trained", "tetris", "--delay", "0"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    last = p.stdout.strip().splitlines()[-1]
+    assert last.startswith("step ") and " lines " in last and int(last.split()[-1]) > 0, last
+    assert list(tmp_path.iterdir()) == []
 
 
 # ---- anything else: one line, exit 2 ----------------------------------------------------------
