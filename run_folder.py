@@ -69,10 +69,13 @@ CODE_DIR = os.path.dirname(os.path.abspath(__file__))
 #    "sessions": [{"started_at_step": 0, <what made it>},
 #                 {"resumed_at_step": 12345, <what made it>}, ...]}
 # <what made it>: "commit" (git HEAD of CODE_DIR's checkout), "tree_changed" (a tracked file
-# differed from it), "cpu", "python", "torch", "numpy" and "date" (UTC); "unknown" what could not
+# differed from it), "cpu", "cpu_kernels" (the instruction set torch's CPU kernels use: two CPUs
+# of one model name may differ, e.g. AVX2 against AVX512), "python", "torch", "numpy" and "date"
+# (UTC); "unknown" what could not
 # be found (no git checkout), "not recorded" a first session made before the record existed.
 MADE_BY = "made_by.json"
-MADE_BY_FIELDS = ("commit", "tree_changed", "cpu", "python", "torch", "numpy", "date")
+MADE_BY_FIELDS = ("commit", "tree_changed", "cpu", "cpu_kernels", "python", "torch", "numpy",
+                  "date")
 GIT_TIMEOUT_S = 10  # a hung git (a network file system, a lock) must not hold up the run
 
 
@@ -266,10 +269,12 @@ def cpu_model():
 
 def made_by_now():
     """What is making a run now, for made_by.json: the code's revision (CODE_DIR's checkout), the
-    CPU model (float kernels differ between CPU families, so a run drifts from its first update on
-    another one), the Python, torch and numpy versions and the date (UTC)."""
+    CPU model and the instruction set torch's kernels use on it (float kernels differ between
+    them, so a run drifts from its first update on another CPU), the Python, torch and numpy
+    versions and the date (UTC)."""
     commit, tree_changed = code_revision(CODE_DIR)
     return {"commit": commit, "tree_changed": tree_changed, "cpu": cpu_model(),
+            "cpu_kernels": torch.backends.cpu.get_cpu_capability(),
             "python": platform.python_version(), "torch": str(torch.__version__),
             "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 

@@ -472,7 +472,10 @@ def provenance_table(data):
             else:
                 sessions = record["sessions"]
             revisions.update({revision_label(session) for session in sessions})
-            cpus.update({session["cpu"] for session in sessions})
+            # the kernels' instruction set where recorded: one model name can hide two of them
+            cpus.update({session["cpu"] + (f" ({session['cpu_kernels']})"
+                                           if "cpu_kernels" in session else "")
+                         for session in sessions})
         resumed = sum(was_resumed(run) for run in runs)
         lines.append(f"| {task} | {len(runs)} | {counted(revisions)} | {counted(cpus)} | "
                      f"{resumed} |")

@@ -175,7 +175,7 @@ def test_make_figures_reads_real_runs_of_both_agents(tmp_path):
     assert "unfinished" not in tables_md
     # what made them: each run's made_by.json, this checkout's revision and this machine's CPU
     made = json.loads((data / "tetris" / "run" / "made_by.json").read_text())["sessions"][0]
-    revision, cpu = tables.revision_label(made), made["cpu"]
+    revision, cpu = tables.revision_label(made), f"{made['cpu']} ({made['cpu_kernels']})"
     assert revision != "not recorded" and cpu != "not recorded"
     assert f"| tetris | 1 | {revision} (1) | {cpu} (1) | 0 |" in tables_md
     assert f"| arm_episodic | 1 | {revision} (1) | {cpu} (1) | 0 |" in tables_md
@@ -642,6 +642,11 @@ def test_the_provenance_table_lists_revisions_and_cpus_and_says_not_recorded(tmp
     assert ("| arm_episodic | 5 | aaaaaaa (2), not recorded (2), bbbbbbb with uncommitted changes (1), "
             f"unknown (1) | {amd} (2), {intel} (2), not recorded (2) | 2 |") in table
     assert tables.provenance_table(tmp_path / "nothing") == ""  # no grid: no section
+    # where made_by.json names the kernels' instruction set, one CPU name splits by it
+    evaluated_run("avx512", {"resumed": False, "sessions": [
+        {**session("c" * 40, False, amd, started_at_step=0), "cpu_kernels": "AVX512"}]})
+    table = tables.provenance_table(tmp_path)
+    assert f"| {amd} (2), {intel} (2), not recorded (2), {amd} (AVX512) (1) |" in table
 
 
 def test_sync_readme_replaces_marked_blocks_and_names_a_missing_section(tmp_path):

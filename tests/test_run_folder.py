@@ -54,6 +54,8 @@ def test_a_run_folder_records_the_code_machine_and_versions_that_made_it(tmp_pat
     first, = made["sessions"]
     assert set(first) == {"started_at_step", *run_folder.MADE_BY_FIELDS}
     assert first["started_at_step"] == 0
+    # the instruction set torch's kernels run on: "AVX2" and "AVX512" machines may share a name
+    assert first["cpu_kernels"] == torch.backends.cpu.get_cpu_capability() != ""
     head = head_of(run_folder.CODE_DIR)
     if head is None:  # a copy of the code outside a git checkout
         assert first["commit"] == "unknown" and first["tree_changed"] == "unknown"
