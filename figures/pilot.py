@@ -32,8 +32,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import grid  # noqa: E402  (this folder, as the imports below: the grids' chosen budgets)
-from logs import (EVAL_MEASURE, REFERENCES, non_training_share, read_csv,  # noqa: E402
-                  reference_scores, run_evals, run_setting)
+from logs import (REFERENCES, non_training_share, read_csv, read_references,  # noqa: E402
+                  run_evals, run_setting)
 from plots import color  # noqa: E402
 from stats import STARTED  # noqa: E402  (a run has started to learn at 5% of the best)
 from tasks import label  # noqa: E402
@@ -256,10 +256,7 @@ def grid_samples_wide():
 def pilot_references(folder, task):
     """{label: seed 1's score} of the arm's reference controllers on the pilot's evaluation
     episodes (figures/references.py writes them under <pilot folder>/references/); {} if none."""
-    if task not in ("arm_episodic", "arm_continuing"):
-        return {}
-    scores = reference_scores(folder, EVAL_MEASURE[task])
-    return {REFERENCES[controller]: by_seed[1] for controller, by_seed in scores.items()
+    return {name: by_seed[1] for name, by_seed in read_references(folder, task).items()
             if 1 in by_seed}
 
 
@@ -326,7 +323,7 @@ def pilot_figure(pilots, out, references=None):
         for m in (1, 3):
             ax.axvline(m * earlier, color="grey", ls=":" if m == 1 else "--", lw=0.8)
         for name, reference in (references or {}).get(pilot, {}).items():
-            floor = name.startswith("straight")
+            floor = name == REFERENCES["straight_line"]
             ax.axhline(reference, color="black", ls=":" if floor else "--", lw=1, label=name)
         ax.xaxis.set_major_formatter(
             matplotlib.ticker.FuncFormatter(lambda x, _: budget_label(x) if x else "0"))
