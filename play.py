@@ -156,7 +156,10 @@ def save_policy(path, out):
     checkpoint, path = load(path)
     policy = {key: checkpoint[key] for key in POLICY_KEYS}
     run_dir = os.path.dirname(os.path.abspath(path))
-    policy["run"] = checkpoint["args"].get("run_dir") or run_dir
+    run = checkpoint["args"].get("run_dir") or run_dir
+    if os.path.isabs(run) and os.path.abspath(run).startswith(ROOT + os.sep):
+        run = os.path.relpath(run, ROOT)  # the run's name in this repository, on any machine
+    policy["run"] = run
     state = checkpoint.get("state", {})
     policy["reached"] = {key: state[key] for key in ("global_step", "gamma1", "gamma2")
                          if key in state}

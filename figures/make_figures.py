@@ -83,6 +83,12 @@ EARLIER = [
      "joints observation, whole 5,000-step continuing episodes), with goals at most 1.0 rad "
      "away (`max_goal_distance=1.0`), 90k (episodic) and 150k (continuing) steps, evaluations "
      "cut at 1,000 steps; issue 26 reran them with the planning learner and the paper's goals."),
+    ("earlier/short_steps", "Tables 3-4 of the arm grids on the earlier scale",
+     "the arm grids of the planning learner on the earlier scale (β 0.15 rad, noise std 0.03, "
+     "the end pose checked only), with the paper's goals anywhere in reach, hindsight copies "
+     "whose arrivals keep the goal the arm was sent to (`--her-arrival-goal sent`), continuing "
+     "training episodes cut at 200 steps, α 0.005, 150k steps a run; the grids on the default "
+     "scale replaced them."),
 ]
 
 

@@ -457,7 +457,9 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
         handles.append(matplotlib.lines.Line2D(
             [], [], **TOOK_OFF_STYLE,
             label=f"took off: {TOOK_OFF:.0%} of the best mean ({took_off:.3g}){where}"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(2, len(handles)),
+    # two columns of legend where the figure is wide enough for them (four panels across)
+    legend_columns = 2 if fig.get_size_inches()[0] >= 9 else 1
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(legend_columns, len(handles)),
                fontsize=9, frameon=False)
     ylabel = {"tetris": "greedy lines per game",
               "arm_episodic": "success ratio (deterministic policy)",
@@ -472,11 +474,13 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
     if hidden:
         axis = ("The y axis holds every seed's evaluations in the window (of the earlier ones, "
                 f"{' and '.join(hidden)}).")
-    fig.suptitle(f"{title}, a panel per setting on the same axes, no smoothing: each seed faint, "
-                 "the mean over seeds bold;\nband over the eval score's window: the 95% t "
-                 f"interval over seeds, {CLIP_NOTES[task]}. Last panel: each seed's eval "
-                 f"score,\nthe mean and its 95% t CI over seeds (clipped likewise). {axis}",
-                 x=0.01, ha="left", fontsize=9)
+    caption = (f"{title}, a panel per setting on the same axes, no smoothing: each seed faint, "
+               "the mean over seeds bold; band over the eval score's window: the 95% t "
+               f"interval over seeds, {CLIP_NOTES[task]}. Last panel: each seed's eval "
+               f"score, the mean and its 95% t CI over seeds (clipped likewise). {axis}")
+    # about 15 characters of 9 pt text per inch: the caption's lines fit the figure's width
+    width = int(14.5 * fig.get_size_inches()[0])
+    fig.suptitle(textwrap.fill(caption, width), x=0.01, ha="left", fontsize=9)
     name = TASKS[task][0].replace(".png", "_eval.png")
     fig.savefig(out / name, dpi=120)
     plt.close(fig)

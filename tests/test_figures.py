@@ -873,7 +873,8 @@ def test_the_eval_range_holds_every_seeds_eval_score(tmp_path, monkeypatch):
                            if len(c.get_offsets()) > 1])
     assert sorted(dots) == sorted(scores)  # each seed's eval score drawn as a dot
     below = sum(value < side.get_ylim()[0] for value in before)
-    assert f"in the window (of the earlier ones, {below} run below it)" in fig._suptitle.get_text()
+    caption = " ".join(fig._suptitle.get_text().split())  # as read, whatever its line breaks
+    assert f"in the window (of the earlier ones, {below} run below it)" in caption
 
 
 def test_the_eval_caption_counts_earlier_evaluations_off_the_axis(tmp_path, monkeypatch):
@@ -885,7 +886,7 @@ def test_the_eval_caption_counts_earlier_evaluations_off_the_axis(tmp_path, monk
     rising = np.array([0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.9, 0.9, 0.92, 0.94])
     evals = {"fixed0.98": {s: (steps, rising - 0.01 * s) for s in (1, 2, 3)}}
     plots.eval_figure("arm_episodic", evals, tmp_path, counts={"fixed0.98": "3 seeds"})
-    caption = kept[0]._suptitle.get_text()
+    caption = " ".join(kept[0]._suptitle.get_text().split())
     assert kept[0].axes[0].get_ylim()[0] > 0.5
     assert "(of the earlier ones, 15 run below it)" in caption
     assert "clipped to [0, 1] (a success ratio)" in caption
@@ -928,7 +929,7 @@ def test_a_counts_band_and_bar_never_go_below_0(tmp_path, monkeypatch):
     plots.eval_figure("arm_continuing", evals, tmp_path, counts={"fixed0.99": "4 seeds"})
     lows = band_and_bar_lows(kept[0])
     assert lows and min(lows) == 0
-    assert "clipped at 0 (paths cannot be negative)" in kept[0]._suptitle.get_text()
+    assert "clipped at 0 (paths cannot be negative)" in " ".join(kept[0]._suptitle.get_text().split())
     ratios = {1: 1.0, 2: 1.0, 3: 1.0, 4: 0.4}
     assert plots.score_interval("arm_episodic", list(ratios.values()))[1] == 1
     band = plots.clip_to_measure("arm_episodic", stats.t_interval(list(ratios.values())))

@@ -274,8 +274,6 @@ def test_the_collect_hint_names_the_options_given():
 
 # committed runs that their grid's command no longer makes, and why
 NOT_REMADE = {
-    # the earlier scale's arm grids: the grids now run the default scale and rerun every one
-    "arm_episodic": "the earlier scale", "arm_continuing": "the earlier scale",
     # ppo_adg.py's arguments changed since (norm_adv went, the network and evaluations came)
     "tetris_adaptive": "version", "tetris_csweep": "version",
 }
