@@ -61,7 +61,10 @@ def claims_table(rows, skipped):
              f"a fair coin's mean meeting point, {COIN_MEETING:.3f}, would get: the yardstick of "
              "the coin-flip table); *the highest fixed γ is best* (the paper's Figure 12), no "
              "fixed γ resolved above it; *γ = 0.99 is worst* (the paper's Figure 14), resolved "
-             "below every other setting, the increasing schedule included. Where a verdict stays "
+             "below every other setting, the increasing schedule included. A task none of whose "
+             "settings is resolved above its floor (the arm's straight line, scored on the same "
+             "seeds' evaluation episodes, read as two settings are) gets no verdicts: \"no "
+             "verdict: no setting learns\". Where a verdict stays "
              "open, it gives the seeds it would need: the fewest seeds per setting at which the t "
              "interval of the reading used would exclude 0 (for *near the best*: lie within the "
              "±10% band, or wholly outside it where the difference is outside), were the seeds' "
@@ -97,14 +100,38 @@ def claims_brief(rows):
     return "\n".join(lines) + "\n"
 
 
-def claim_rows(results):
+def learners(by_seed, floor):
+    """The settings resolved above the floor: each setting's seeds against the floor controller's
+    scores on the same seeds' evaluation episodes ({seed: score}), read as compare reads any two
+    settings."""
+    above = []
+    for setting, values in by_seed.items():
+        shared = {seed: floor[seed] for seed in values if seed in floor}
+        if len(shared) >= 2 and compare(values, shared)["sign"] > 0:
+            above.append(setting)
+    return above
+
+
+def no_setting_learns(task_rows, floor):
+    """task_rows with every verdict replaced by 'no verdict: no setting learns': a claim ranks
+    settings, and none of them is resolved above the floor (its mean score given)."""
+    mean_floor = np.mean(list(floor.values()))
+    verdict = ("no verdict: no setting learns (none is resolved above the straight line, "
+               f"{mean_floor:.3g})")
+    return [dict(row, verdict=verdict) for row in task_rows]
+
+
+def claim_rows(results, floors=None):
     """The claims' rows, each a dict of claim, task, measured and verdict (as claims_table gives
     them) and brief (the numbers in short), and the tasks not checked, from results {task: (eval
     scores {setting: {seed: score}} (or a list in seed order), final gamma1 {setting: {seed:
-    g}})}."""
+    g}})}. floors: {task: {seed: the floor controller's score}} where a task has one (the arm's
+    straight line); a task none of whose settings is resolved above it gets no verdicts."""
+    floors = floors or {}
     rows = []
     skipped = []
     for task, (given, finals) in results.items():
+        first_row = len(rows)
         by_seed = {}
         for setting, values in given.items():
             if isinstance(values, dict):
@@ -234,4 +261,7 @@ def claim_rows(results):
                      f"{short_reading(over_099[worst])}")
             rows.append(dict(claim="γ = 0.99 is worst", task=NAMES[task],
                              measured=measured, verdict=verdict, brief=brief))
+        floor = floors.get(task)
+        if floor and not learners(by_seed, floor):
+            rows[first_row:] = no_setting_learns(rows[first_row:], floor)
     return rows, skipped

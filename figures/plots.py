@@ -765,8 +765,10 @@ def meeting_figure(results, out):
                                 label="the paper's meeting γ1")]
     fig.legend(handles=handles, loc="outside lower center", ncol=2 if len(tasks) > 1 else 1,
                fontsize=9.5, frameon=False)
-    fig.suptitle("Does where γ1 meets decide how adaptive does? Eval score against the meeting "
-                 "γ1 (every seed's values: tables.md)", fontsize=11)
+    title = ("Does where γ1 meets decide how adaptive does? Eval score against the meeting γ1 "
+             "(every seed's values: tables.md)")
+    # about 12 characters of 11 pt text per inch: one panel's figure takes the title on two lines
+    fig.suptitle(textwrap.fill(title, int(12 * fig.get_size_inches()[0])), fontsize=11)
     # the labels' room depends on where the panels end up: fix the layout, then place them
     fig.canvas.draw()
     fig.set_layout_engine("none")

@@ -518,6 +518,30 @@ def table_of(results):
     return claims.claims_table(*claims.claim_rows(results))
 
 
+def test_a_task_where_no_setting_rises_above_the_floor_gets_no_verdicts():
+    """The arm's claims rank settings: where none is resolved above the straight line on the same
+    seeds' episodes, every claim of that task reads "no verdict: no setting learns", while the
+    same scores over a lower floor get the rules' verdicts."""
+    seeds = range(1, 6)
+    finals = {"adaptive": {s: 0.76 for s in seeds}}
+    scores = {"adaptive": {s: 1.0 + 0.1 * s for s in seeds},
+              "fixed0.75": {s: 1.2 + 0.1 * ((s * 3) % 5) for s in seeds},
+              "fixed0.99": {s: 0.1 + 0.05 * ((s * 2) % 5) for s in seeds}}
+    results = {"arm_continuing": (scores, finals)}
+    at_the_floor = {s: 1.5 for s in seeds}  # above every setting but 0.75 and adaptive, level
+    rows, _ = claims.claim_rows(results, {"arm_continuing": at_the_floor})
+    assert len(rows) == 3
+    assert all(r["verdict"] == "no verdict: no setting learns (none is resolved above the "
+               "straight line, 1.5)" for r in rows)
+    brief = claims.claims_brief(rows)
+    assert "| **no verdict**: no setting learns (none is resolved above the straight line, 1.5) |" in brief
+    low_floor = {s: 0.2 for s in seeds}  # every setting but 0.99 (level with it) above it
+    rows, _ = claims.claim_rows(results, {"arm_continuing": low_floor})
+    assert not any(r["verdict"].startswith("no verdict") for r in rows)
+    assert rows == claims.claim_rows(results)[0]  # the rules' own verdicts
+    assert claims.learners(scores, low_floor) == ["adaptive", "fixed0.75"]
+
+
 def test_the_claims_table_gives_verdicts_only_where_the_interval_allows():
     seeds = range(1, 6)
     # each call puts the seeds in another order, so that no two settings' seed scores correlate
