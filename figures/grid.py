@@ -152,9 +152,9 @@ ARM37_CANDIDATES["fix_a0015"] = [*scale37(), "--alpha", "0.015"]
 # 4 minibatches, a 128,128 tanh MLP), spelt out: ppo_adg.py's default is the column network
 MLP_LEARNER = ["--net", "mlp", "--hidden", "128,128", "--num-envs", "16", "--num-minibatches", "4"]
 # Per-run budgets chosen by the pilots (figures/pilot.md, docs/experiments.md): the episodic arm
-# 75k, where every started pilot run is flat; the continuing arm 300k, the pilot's length (gamma
-# 0.99 is not flat within it); Tetris 9M (never flat within its 10M pilot), what the first grids'
-# core-hour cap allowed.
+# 75k, where every started pilot run is flat; the continuing arm 300k, the pilot's length (the
+# increasing schedule is not flat within it); Tetris 9M (never flat within its 10M pilot), what
+# the 25 core-hour cap of the grids' first plan allowed (figures/earlier/plans.md).
 GRIDS = {
     "tetris": dict(agent="ppo_adg.py", env="Tetris-v0", total_steps=9_000_000,
                    gammas=["adaptive", "increasing", "0.5", "0.7", "0.9", "0.99"], compact=True,
@@ -162,9 +162,9 @@ GRIDS = {
                    args=["--eval-every", "500000"]),
     # the arm grids: sac_adg.py's defaults (the default scale, beta 0.8; goals anywhere, as the
     # paper draws them), budgets from the pilot (figures/pilot.md, pilot37_*): the episodic arm
-    # where every started pilot run is flat, the continuing arm the pilot's longest (gamma 0.99
-    # is not flat within it). The committed logs of figures/data/arm_* ran on the earlier scale
-    # (beta 0.15), so --skip-committed reruns every one of them
+    # where every started pilot run is flat, the continuing arm the pilot's longest (the
+    # increasing schedule is not flat within it). The grids on the earlier scale (beta 0.15) are
+    # kept under figures/data/earlier/short_steps/; no task here remakes them
     "arm_episodic": dict(agent="sac_adg.py", env="PlanarArm-v0", total_steps=75_000,
                          gammas=["adaptive", "increasing", "0.5", "0.7", "0.8", "0.98"],
                          # 50 start/goal pairs, 3 evaluations (150 episodes) in a run's last 20%:
