@@ -217,9 +217,11 @@ def main(argv=None):
     checked = {task: found for task, found in results.items() if found}
     # the arm's floor, the straight line on each seed's evaluation episodes: no verdicts where
     # no setting rises above it
-    floors = {task: read_references(data / task, task).get(REFERENCES["straight_line"])
-              for task in checked if (data / task).is_dir()}
-    floors = {task: floor for task, floor in floors.items() if floor}
+    floors = {}
+    for task in checked:
+        floor = read_references(data / task, task).get(REFERENCES["straight_line"])
+        if floor:
+            floors[task] = floor
     rows, skipped = claim_rows(checked, floors)  # the bootstraps behind both tables, once
     tables += [claims_table(rows, skipped), claims_brief(rows), meeting_table(results),
                cost_table(data), provenance_table(data)]

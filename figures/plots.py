@@ -229,9 +229,7 @@ def curve_figure(task, runs, out, counts, episode_axis=False):
     caption = (f"{figure_title(fig_name, task, 'training')}, a panel per setting on the same "
                f"axes: {drawn}. Last panel: each seed's {what}, the mean and its 95% bootstrap "
                f"CI over seeds ({table.split(' (')[0]}). The y axis holds every seed's curve.")
-    # about 15 characters of 9 pt text per inch: the caption's lines fit the figure's width
-    width = int(14.5 * fig.get_size_inches()[0])
-    fig.suptitle(textwrap.fill(caption, width), x=0.01, ha="left", fontsize=9)
+    set_caption(fig, caption)
     path = out / (fig_name.replace(".png", "_episodes.png") if episode_axis else fig_name)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -312,6 +310,18 @@ def eval_values(evals):
             inside += [float(value) for value in means[window]]
             before += [float(value) for value in means[~window]]
     return inside, before
+
+
+def fill_to_width(fig, text, chars_per_inch=14.5):
+    """`text` wrapped so that its lines fit the figure's width: about 14.5 characters of 9 pt
+    text to an inch (12 of 11 pt)."""
+    return textwrap.fill(text, int(chars_per_inch * fig.get_size_inches()[0]))
+
+
+def set_caption(fig, caption):
+    """The caption of a training or eval figure: 9 pt, left-aligned above its panels, wrapped to
+    the figure's width."""
+    fig.suptitle(fill_to_width(fig, caption), x=0.01, ha="left", fontsize=9)
 
 
 def eval_grid(settings):
@@ -478,9 +488,7 @@ def eval_figure(task, evals, out, counts, cap=None, took_off=None, references=No
                "the mean over seeds bold; band over the eval score's window: the 95% t "
                f"interval over seeds, {CLIP_NOTES[task]}. Last panel: each seed's eval "
                f"score, the mean and its 95% t CI over seeds (clipped likewise). {axis}")
-    # about 15 characters of 9 pt text per inch: the caption's lines fit the figure's width
-    width = int(14.5 * fig.get_size_inches()[0])
-    fig.suptitle(textwrap.fill(caption, width), x=0.01, ha="left", fontsize=9)
+    set_caption(fig, caption)
     name = TASKS[task][0].replace(".png", "_eval.png")
     fig.savefig(out / name, dpi=120)
     plt.close(fig)
@@ -767,8 +775,8 @@ def meeting_figure(results, out):
                fontsize=9.5, frameon=False)
     title = ("Does where γ1 meets decide how adaptive does? Eval score against the meeting γ1 "
              "(every seed's values: tables.md)")
-    # about 12 characters of 11 pt text per inch: one panel's figure takes the title on two lines
-    fig.suptitle(textwrap.fill(title, int(12 * fig.get_size_inches()[0])), fontsize=11)
+    # 11 pt text: one panel's figure takes the title on two lines
+    fig.suptitle(fill_to_width(fig, title, chars_per_inch=12), fontsize=11)
     # the labels' room depends on where the panels end up: fix the layout, then place them
     fig.canvas.draw()
     fig.set_layout_engine("none")

@@ -872,6 +872,11 @@ def outlier_evals():
     return evals
 
 
+def read_caption(fig):
+    """A figure's caption as a reader reads it, whatever its line breaks."""
+    return " ".join(fig._suptitle.get_text().split())
+
+
 def test_the_eval_range_holds_every_seeds_eval_score(tmp_path, monkeypatch):
     """No y-axis cut may hide a seed's eval score, nor an evaluation it is the mean of: the
     range function, and the drawn figure's panels, hold every one."""
@@ -897,7 +902,7 @@ def test_the_eval_range_holds_every_seeds_eval_score(tmp_path, monkeypatch):
                            if len(c.get_offsets()) > 1])
     assert sorted(dots) == sorted(scores)  # each seed's eval score drawn as a dot
     below = sum(value < side.get_ylim()[0] for value in before)
-    caption = " ".join(fig._suptitle.get_text().split())  # as read, whatever its line breaks
+    caption = read_caption(fig)
     assert f"in the window (of the earlier ones, {below} run below it)" in caption
 
 
@@ -910,7 +915,7 @@ def test_the_eval_caption_counts_earlier_evaluations_off_the_axis(tmp_path, monk
     rising = np.array([0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 0.9, 0.9, 0.92, 0.94])
     evals = {"fixed0.98": {s: (steps, rising - 0.01 * s) for s in (1, 2, 3)}}
     plots.eval_figure("arm_episodic", evals, tmp_path, counts={"fixed0.98": "3 seeds"})
-    caption = " ".join(kept[0]._suptitle.get_text().split())
+    caption = read_caption(kept[0])
     assert kept[0].axes[0].get_ylim()[0] > 0.5
     assert "(of the earlier ones, 15 run below it)" in caption
     assert "clipped to [0, 1] (a success ratio)" in caption
@@ -953,7 +958,7 @@ def test_a_counts_band_and_bar_never_go_below_0(tmp_path, monkeypatch):
     plots.eval_figure("arm_continuing", evals, tmp_path, counts={"fixed0.99": "4 seeds"})
     lows = band_and_bar_lows(kept[0])
     assert lows and min(lows) == 0
-    assert "clipped at 0 (paths cannot be negative)" in " ".join(kept[0]._suptitle.get_text().split())
+    assert "clipped at 0 (paths cannot be negative)" in read_caption(kept[0])
     ratios = {1: 1.0, 2: 1.0, 3: 1.0, 4: 0.4}
     assert plots.score_interval("arm_episodic", list(ratios.values()))[1] == 1
     band = plots.clip_to_measure("arm_episodic", stats.t_interval(list(ratios.values())))
@@ -1055,7 +1060,7 @@ def test_the_training_figure_draws_a_panel_per_setting_with_every_seed(tmp_path,
         stats.bootstrap_ci(fixed))  # the training table's interval
     lows = band_and_bar_lows(fig)
     assert lows and min(lows) >= 0
-    caption = fig._suptitle.get_text().replace("\n", " ")
+    caption = read_caption(fig)
     assert "clipped at 0 (paths cannot be negative)" in caption and "(Table 4)" in caption
     assert "adaptive: its mean, faint in the other panels" in [
         text.get_text() for legend in fig.legends for text in legend.get_texts()]
@@ -1077,7 +1082,7 @@ def test_a_ratios_training_band_and_bar_stay_in_0_to_1(tmp_path, monkeypatch):
     plots.curve_figure("arm_episodic", runs, tmp_path, counts={s: "3 seeds" for s in runs})
     fig = kept[0]
     assert min(band_and_bar_lows(fig)) >= 0 and max(band_and_bar_highs(fig)) <= 1
-    assert "clipped to [0, 1] (a success ratio)" in fig._suptitle.get_text().replace("\n", " ")
+    assert "clipped to [0, 1] (a success ratio)" in read_caption(fig)
     assert plots.clip_to_measure("arm_episodic", np.array([-0.2, 1.3])).tolist() == [0, 1]
 
 
